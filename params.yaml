@@ -37,6 +37,52 @@ datagen:
     pad_angle_deg: 60.0
     penetration_tolerance_m: 0.002
 
+train:
+  seed: 0
+  accelerator: cpu      # cpu | gpu | auto (CPU is the reference; seeded reruns are identical there)
+  cloud_points: 512     # object points per cloud fed to the encoders
+  encoder:              # PointNet++ (reference.md: SA 128 centres, then 32, then global)
+    sa1_centres: 128
+    sa1_radius_m: 0.04
+    sa1_neighbours: 16
+    sa1_mlp: [32, 32, 64]
+    sa2_centres: 32
+    sa2_radius_m: 0.08
+    sa2_neighbours: 16
+    sa2_mlp: [64, 64, 128]
+    global_mlp: [128, 256]
+  cvae:
+    latent: 3
+    hidden: [256, 256]
+    kl_weight: 0.01
+    tip_weight: 10.0
+    lr: 0.001
+    batch: 64
+    epochs: 40
+    holdout_objects: [036_wood_block]   # never trained on: the "unseen objects" rate
+    holdout_fraction: 0.1               # of the other grasps: the "seen objects" rate
+    samples: 20                         # completions per condition (paper: 20)
+    eval_grasps_per_cell: 4
+    check_restarts: 8                   # IK starts per completion check
+  labels:
+    per_cell: 12          # labelled (thumb, index) conditions per context cell
+    completions: 20       # P of the paper
+    from_dataset: 0.5     # fraction of conditions taken from dataset grasps (rest: random surface points)
+    free_context: true    # also label every (object, scale) with no environment (the s_n input)
+    check_restarts: 8
+  pretrain:
+    queries_per_cloud: 64
+    epochs: 20
+    batch: 16
+    lr: 0.001
+  score:
+    variants: [full, no_sdf, no_shape, no_pretrain]
+    hidden: [512, 512, 256]
+    epochs: 60
+    batch: 32
+    lr: 0.001
+    holdout_fraction: 0.2
+
 profiles:
   smoke:                # minutes on 2 cores: CI and `make demo`
     assets:
@@ -45,6 +91,11 @@ profiles:
       objects: [013_apple, 003_cracker_box, 036_wood_block]
       contexts: [table, wall]
       grasps_per_cell: 20
+    train:
+      cvae: {epochs: 80, batch: 32, eval_grasps_per_cell: 2}
+      labels: {per_cell: 8}
+      pretrain: {epochs: 5}
+      score: {epochs: 15}
   paper:                # the full reproduction
     assets:
       objects: all

@@ -85,7 +85,13 @@ def shelf(v):
     return T, [_table(), _box([0.0, 0.0, hi[2] + clearance + 0.01], [0.4, 0.4, 0.01])]
 
 
-CONTEXTS: dict[str, Callable] = {"table": table, "wall": wall, "slot": slot, "edge": edge, "shelf": shelf}
+def free(v):
+    """No environment at all: the score function's context-free input (paper Eq. 1, s_n)."""
+    T, lo, hi = _place(v)
+    return T, []
+
+
+CONTEXTS: dict[str, Callable] = {"free": free, "table": table, "wall": wall, "slot": slot, "edge": edge, "shelf": shelf}
 
 
 def make_context(context_id: str, vertices: np.ndarray, parts=None) -> ContextGeometry:

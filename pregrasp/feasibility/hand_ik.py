@@ -73,13 +73,16 @@ def initial_guesses(hand, contacts: np.ndarray, normals: np.ndarray, n: int, rng
     return q
 
 
-def solve_ik(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarray, cfg: IKConfig = IKConfig()
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def solve_ik(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarray, cfg: IKConfig = IKConfig(),
+             active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Batched fingertip IK.
 
     targets, inward: (N, 5, 3) world-frame contact points and inward unit normals; q0: (N, nq).
-    Returns q (N, nq), tip errors (N, 5) metres, pad angles (N, 5) degrees.
+    ``active`` (N, 5) bool: fingers that must reach their target (default all); an inactive
+    finger's residual rows are zero, so only the damping moves its joints.
+    Returns q (N, nq), tip errors (N, 5) metres, pad angles (N, 5) degrees (0 for inactive fingers).
     """
+    wt = None if active is None else np.repeat(np.asarray(active, float), 3, axis=1)  # (N, 15)
     kin = hand.kinematics
     lo, hi = hand.meta.lower_np, hand.meta.upper_np
     q = np.clip(np.asarray(q0, float).copy(), lo, hi)
@@ -99,6 +102,10 @@ def solve_ik(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarray, cfg:
         dz = cross3(np.swapaxes(jw, -1, -2), z[..., None, :]).swapaxes(-1, -2)  # (N, 5, 3, nq)
         J = np.concatenate([jp.reshape(N, 15, -1), (w * dz).reshape(N, 15, -1)], axis=1)
         r = np.concatenate([e_p.reshape(N, 15), e_z.reshape(N, 15)], axis=1)
+        if wt is not None:
+            m = np.concatenate([wt[act], wt[act]], axis=1)
+            J = J * m[..., None]
+            r = r * m
         JT = np.swapaxes(J, 1, 2)
         H = JT @ J + (cfg.damping ** 2) * eye
         dq = np.linalg.solve(H, (JT @ r[..., None]))[..., 0]
@@ -109,4 +116,7 @@ def solve_ik(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarray, cfg:
     p, R = kin.forward(q)
     err = np.linalg.norm(targets - p, axis=-1)
     cosang = np.clip((R[..., :, 2] * inward).sum(-1), -1.0, 1.0)
-    return q, err, np.degrees(np.arccos(cosang))
+    ang = np.degrees(np.arccos(cosang))
+    if active is not None:
+        err, ang = np.where(active, err, 0.0), np.where(active, ang, 0.0)
+    return q, err, ang

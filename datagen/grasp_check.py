@@ -1,0 +1,144 @@
+"""The datagen feasibility check for grasps proposed from outside the dataset (CVAE completions,
+score labels, the planner's final grasp): fingertip positions in, certified or not out.
+
+Each proposed fingertip is projected onto the nearest dense surface sample of the cell (the
+sample's outward normal becomes the contact normal). A grasp then passes when
+
+1. every contacting fingertip lands on a sample clear of obstacles (a pad cannot press on a face
+   lying on the table or flush against a wall) and no two contacts are closer than
+   ``MIN_CONTACT_SPACING_M``;
+2. the contacting fingers are in wrench closure (paper Section 3, batched simplex);
+3. some IK restart (palm facing the contacts from random directions, see
+   :func:`~pregrasp.feasibility.hand_ik.initial_guesses`) puts every contacting fingertip within
+   tolerance with its pad facing the surface, and the configuration passes the kinematic check in
+   the cell's context (joint limits, environment, object penetration, self-collision).
+
+A finger that is not in contact (the index finger of a thumb-only completion, say) has no
+target; the rest of the check applies to it unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from datagen.cell import MIN_CONTACT_SPACING_M, PreparedCell
+from pregrasp.feasibility.hand_ik import PALM_GRASP_POINT, initial_guesses, palm_pose_to_wrist_q, solve_ik
+from pregrasp.feasibility.kinematic_check import check_grasp
+from pregrasp.feasibility.wrench_batched import wrench_closure_batched
+
+
+@dataclass
+class CheckResult:
+    """Outcome per proposed grasp (K grasps)."""
+
+    feasible: np.ndarray  # (K,) bool
+    reason: np.ndarray  # (K,) str: '' when feasible, else the first failed criterion
+    contact_idx: np.ndarray  # (K, 5) surface-sample index per finger (-1 when not in contact)
+    hand_q: np.ndarray  # (K, nq) the certified configuration (zeros when infeasible)
+
+
+def project(cell: PreparedCell, points_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest surface samples of object-frame points (..., 3): (indices (...), distances (...))."""
+    pts = np.asarray(points_obj, float)
+    d, idx = cell.tree.query(pts.reshape(-1, 3))
+    return idx.reshape(pts.shape[:-1]), d.reshape(pts.shape[:-1])
+
+
+def opposition_guesses(hand, contacts_w: np.ndarray, normals_w: np.ndarray, active: np.ndarray, n: int,
+                       rng: np.random.Generator) -> np.ndarray:
+    """``n`` starting configurations (n, nq) for one grasp (world frame, (5, 3) each, ``active`` (5,))
+    built the way the contact-first seed sampler builds them: the palm looks across the squeeze
+    axis (the thumb pushes along its inward normal) with the knuckle line along the row of
+    contacting fingers, index side first, fingers part flexed."""
+    fingers = np.flatnonzero(active[1:]) + 1
+    s = -normals_w[0] if active[0] else normals_w[fingers].mean(0)
+    s = s / (np.linalg.norm(s) + 1e-12)
+    if len(fingers) >= 2:
+        u = contacts_w[fingers[-1]] - contacts_w[fingers[0]]
+    else:
+        u = rng.normal(size=3)
+    u = u - (u @ s) * s
+    u /= np.linalg.norm(u) + 1e-12
+    c = contacts_w[active].mean(0)
+    q = np.zeros((n, hand.nq))
+    lo, hi = hand.meta.lower_np[6:], hand.meta.upper_np[6:]
+    for i in range(n):
+        a = np.cross(s, u) * (1.0 if i % 2 == 0 else -1.0) + 0.3 * rng.normal(size=3)
+        a -= (a @ s) * s
+        if a[2] > 0:
+            a[2] = -a[2]
+        a /= np.linalg.norm(a) + 1e-12
+        y = -a
+        x = -u + 0.2 * rng.normal(size=3)
+        x -= (x @ y) * y
+        x /= np.linalg.norm(x) + 1e-12
+        R = np.column_stack([x, y, np.cross(x, y)])
+        q[i, :6] = palm_pose_to_wrist_q((c - R @ PALM_GRASP_POINT)[None], R[None])[0]
+        q[i, 6:] = lo + rng.uniform(0.3, 0.6, size=hand.nq - 6) * (hi - lo)
+    return q
+
+
+def check_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.ndarray | None = None,
+                 restarts: int = 8, seed: int = 0, library=None) -> CheckResult:
+    """Certify K proposed grasps of ``cell``: fingertips (K, 5, 3) object frame, metres, ordered
+    thumb..little; ``active`` (K, 5) bool marks the contacting fingers (default all).
+
+    ``library``: a :class:`~datagen.grasp_library.GraspLibrary`; when given, half the IK restarts
+    start from its nearest grasps, the rest from opposition and random palm placements."""
+    tips = np.asarray(fingertips_obj, float)
+    K = len(tips)
+    active = np.ones((K, 5), bool) if active is None else np.asarray(active, bool)
+    idx, _ = project(cell, tips)
+    idx = np.where(active, idx, -1)
+    reason = np.full(K, "", dtype=object)
+    q_out = np.zeros((K, cell.hand.nq))
+    rng = np.random.default_rng(seed)
+    c, n = cell.pts[np.maximum(idx, 0)], cell.nrm[np.maximum(idx, 0)]
+    for k in range(K):
+        a = active[k]
+        if a.sum() < 2:
+            reason[k] = "too_few_contacts"
+        elif not cell.clear_of_obstacles[idx[k, a]].all():
+            reason[k] = "occluded_contact"
+        else:
+            ca = c[k, a]
+            gap = np.linalg.norm(ca[:, None] - ca[None], axis=-1) + np.eye(len(ca))
+            if gap.min() < MIN_CONTACT_SPACING_M:
+                reason[k] = "spacing"
+    # wrench closure of the contacting fingers, grouped by how many there are
+    todo = np.flatnonzero(reason == "")
+    for m in np.unique(active[todo].sum(1)):
+        grp = todo[active[todo].sum(1) == m]
+        pc = np.stack([c[k, active[k]] for k in grp])
+        nc = np.stack([n[k, active[k]] for k in grp])
+        w = wrench_closure_batched(pc, nc, cell.wcfg)
+        reason[grp[~w.feasible]] = "wrench"
+    todo = np.flatnonzero(reason == "")
+    if len(todo):
+        tw = cell.to_world(c[todo].reshape(-1, 3)).reshape(-1, 5, 3)
+        nw = cell.to_world(n[todo].reshape(-1, 3), vec=True).reshape(-1, 5, 3)
+        starts = []
+        for j, k in enumerate(todo):
+            lib = np.zeros((0, cell.hand.nq)) if library is None else library.warm_starts(
+                c[k], active[k], cell.T, restarts // 2, cell.manifest.id)
+            rest = restarts - len(lib)
+            starts.append(np.concatenate([
+                lib, opposition_guesses(cell.hand, tw[j], nw[j], active[k], rest - rest // 3, rng),
+                initial_guesses(cell.hand, tw[j][active[k]], nw[j][active[k]], rest // 3, rng)]))
+        q0 = np.concatenate(starts)
+        rep = np.repeat(np.arange(len(todo)), restarts)
+        q, err, ang = solve_ik(cell.hand, tw[rep], -nw[rep], q0, cell.ikcfg, active=active[todo][rep])
+        for j, k in enumerate(todo):
+            why = "tip_error"
+            rows = np.arange(j * restarts, (j + 1) * restarts)
+            rows = rows[np.argsort(err[rows].max(1))]
+            for r in rows[:3]:  # the three closest restarts get the (costlier) collision checks
+                why = check_grasp(cell.hand, q[r], err[r], ang[r], cell.scene, cell.ikcfg)
+                if why is None:
+                    q_out[k] = q[r]
+                    break
+            reason[k] = "" if why is None else why
+    feasible = reason == ""
+    return CheckResult(feasible=feasible, reason=reason.astype(str), contact_idx=idx, hand_q=q_out)

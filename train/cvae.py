@@ -1,0 +1,97 @@
+"""The grasp generator g_phi: a conditional VAE per condition (paper Section 4.3, Figure 4).
+
+Condition: the object cloud (object frame, xyz only) and the given fingertip(s) as a (6,) vector
+thumb xyz, index xyz, metres, object frame; an absent finger is the invalid token
+[100, 100, 100] (paper 4.2). Target: the middle, ring and little fingertips (9,).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from train.pointnet2 import EncoderConfig, PointNet2Encoder, mlp
+
+MODES = ("thumb", "index", "both")
+"""The three generators: conditioned on the thumb only, the index finger only, or both."""
+INVALID_TOKEN = 100.0
+POSITION_SCALE_M = 0.1
+"""Positions enter and leave the networks in units of 10 cm (unit-scale inputs train well)."""
+
+
+def encode_condition(cond: torch.Tensor) -> torch.Tensor:
+    """Network input (B, 8) for a condition (B, 6): per finger its position / POSITION_SCALE_M, or
+    zeros when it is the invalid token, and a presence flag. The token stays the interface (as in
+    the paper); a raw 100 inside an MLP would swamp every other input."""
+    c = cond.reshape(-1, 2, 3)
+    present = (c.abs() < INVALID_TOKEN / 2).all(-1, keepdim=True).to(cond.dtype)
+    pos = torch.where(present.bool(), c / POSITION_SCALE_M, torch.zeros_like(c))
+    return torch.cat([pos.reshape(-1, 6), present.reshape(-1, 2)], -1)
+
+
+def condition(thumb: torch.Tensor, index: torch.Tensor, mode: str) -> torch.Tensor:
+    """(B, 6) condition vector for fingertips (B, 3) each; the absent finger becomes the token."""
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
+    tok = torch.full_like(thumb, INVALID_TOKEN)
+    return torch.cat([thumb if mode != "index" else tok, index if mode != "thumb" else tok], -1)
+
+
+@dataclass(frozen=True)
+class CvaeConfig:
+    """``params.yaml: train.cvae`` (model part)."""
+
+    latent: int = 3
+    hidden: tuple[int, ...] = (256, 256)
+    kl_weight: float = 0.01
+    tip_weight: float = 10.0
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "CvaeConfig":
+        d = {k: (tuple(v) if isinstance(v, list) else v) for k, v in (d or {}).items()
+             if k in cls.__dataclass_fields__}
+        return cls(**d)
+
+
+class GraspCVAE(nn.Module):
+    """q(z | O, c, y) and p(y | O, c, z) with a shared PointNet++ cloud encoder."""
+
+    def __init__(self, enc: EncoderConfig, cfg: CvaeConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.encoder = PointNet2Encoder(enc, in_feat=0, use_xyz=True)
+        f = enc.out_dim
+        self.posterior = mlp([f + 8 + 9, *cfg.hidden, 2 * cfg.latent], last_relu=False)
+        self.decoder = mlp([f + 8 + cfg.latent, *cfg.hidden, 9], last_relu=False)
+
+    def encode_clouds(self, clouds: torch.Tensor) -> torch.Tensor:
+        """Cloud features (U, F) for clouds (U, N, 3)."""
+        return self.encoder(clouds[..., :3])
+
+    def forward(self, feat: torch.Tensor, cond: torch.Tensor, target: torch.Tensor):
+        """Reconstruction (B, 9) metres, mean and log-variance (B, latent) for features (B, F),
+        conditions (B, 6) and targets (B, 9) metres."""
+        c = encode_condition(cond)
+        mu, logvar = self.posterior(torch.cat([feat, c, target / POSITION_SCALE_M], -1)).chunk(2, -1)
+        z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar)
+        return self.decoder(torch.cat([feat, c, z], -1)) * POSITION_SCALE_M, mu, logvar
+
+    def loss(self, recon, target, mu, logvar) -> tuple[torch.Tensor, dict]:
+        """tip_weight x mean squared fingertip error (in units of POSITION_SCALE_M) + kl_weight x
+        KL(q || N(0, I)). ``tip_mse`` in the parts is in square metres."""
+        tip = ((recon - target) ** 2).sum(-1).mean()
+        kl = (-0.5 * (1 + logvar - mu ** 2 - logvar.exp()).sum(-1)).mean()
+        loss = self.cfg.tip_weight * tip / POSITION_SCALE_M ** 2 + self.cfg.kl_weight * kl
+        return loss, {"tip_mse": tip.detach(), "kl": kl.detach()}
+
+    @torch.no_grad()
+    def sample(self, feat: torch.Tensor, cond: torch.Tensor, n: int, generator: torch.Generator | None = None
+               ) -> torch.Tensor:
+        """``n`` completions (B, n, 3, 3) (middle, ring, little) per condition row, z ~ N(0, I)."""
+        B = cond.shape[0]
+        z = torch.randn(B, n, self.cfg.latent, generator=generator, dtype=cond.dtype)
+        c = encode_condition(cond)
+        x = torch.cat([feat[:, None].expand(-1, n, -1), c[:, None].expand(-1, n, -1), z], -1)
+        return (self.decoder(x) * POSITION_SCALE_M).reshape(B, n, 3, 3)

@@ -1,0 +1,118 @@
+"""The ``train_cvae`` stage: three grasp generators from a datagen dataset, and their completion
+feasibility rate on held-out grasps of training objects and on objects never trained on.
+
+Outputs in ``OUT``: ``cvae_<mode>.ckpt`` (Lightning checkpoints) and ``metrics.json``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, TensorDataset
+from tqdm import tqdm
+
+from datagen.dataset import load_dataset
+from datagen.grasp_library import GraspLibrary
+from pregrasp.errors import StageError
+from pregrasp.io.atomic_write import write_json
+from train.completion import dataset_cell, feasible_completions
+from train.cvae import MODES
+from train.fitting import make_trainer, save_checkpoint, seed_all
+from train.grasp_split import make_split
+from train.lit_cvae import LitCvae
+from train.object_clouds import ObjectBank
+from train.train_params import stage_hash, train_section
+
+
+def _loader(split, mask, batch: int, shuffle: bool, seed: int) -> DataLoader | None:
+    if not mask.any():
+        return None
+    data = TensorDataset(torch.as_tensor(split.cloud_idx[mask]), torch.as_tensor(split.tips[mask]).float())
+    return DataLoader(data, batch_size=batch, shuffle=shuffle, generator=torch.Generator().manual_seed(seed))
+
+
+def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int, manifests_root=None) -> dict:
+    """Feasible fraction of ``cc['samples']`` completions per held-out grasp, per mode and split."""
+    train = split.split == "train"
+    library = GraspLibrary(ds.contacts[train], ds.hand_q[train], ds.object_pose[train], ds.object_id[train])
+    rng = np.random.default_rng(seed)
+    out: dict = {}
+    for which in ("seen", "unseen"):
+        rows = []
+        for key in sorted(set(ds.cell_key[split.split == which])):
+            idx = np.flatnonzero((ds.cell_key == key) & (split.split == which))
+            rows.extend(rng.permutation(idx)[: int(cc["eval_grasps_per_cell"])].tolist())
+        by_mode = {}
+        for mode in MODES:
+            rates, t0 = [], time.perf_counter()
+            for i in tqdm(rows, desc=f"completions {which}/{mode}", leave=False):
+                cell = dataset_cell(ds.manifest, ds.cell_key[i], params, manifests_root)
+                cloud = split.clouds[split.cloud_idx[i]]
+                f = feasible_completions(models[mode], cell, cloud, split.tips[i, :1], split.tips[i, 1:2],
+                                         int(cc["samples"]), seed + i, library, int(cc["check_restarts"]))
+                rates.append(float(f.mean()))
+            by_mode[mode] = {"rate": round(float(np.mean(rates)), 4) if rates else None, "grasps": len(rates),
+                             "checks_per_s": round(len(rates) * int(cc["samples"]) / max(time.perf_counter() - t0,
+                                                                                         1e-9), 2)}
+        ok = [m["rate"] for m in by_mode.values() if m["rate"] is not None]
+        out[which] = {"by_mode": by_mode, "mean": round(float(np.mean(ok)), 4) if ok else None}
+    return out
+
+
+def sampling_rate(model, cloud: np.ndarray, batch: int = 256, n: int = 20) -> float:
+    """Completions per second, batched (``batch`` conditions x ``n`` samples on one cloud)."""
+    c = torch.as_tensor(cloud).float()
+    thumb = c[torch.arange(batch) % len(c)]
+    t = time.perf_counter()
+    model.complete(c, thumb, thumb, n, torch.Generator().manual_seed(0))
+    return batch * n / (time.perf_counter() - t)
+
+
+def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None, manifests_root=None,
+                   progress: bool = True) -> dict:
+    """Train the three generators and write checkpoints and ``metrics.json`` into ``out``."""
+    tc = train_section(params, params_path)
+    cc = tc["cvae"]
+    ds = load_dataset(dataset_dir)
+    if len(ds) == 0:
+        raise StageError("the dataset holds no grasps", path=Path(dataset_dir) / "dataset.json")
+    phash = stage_hash(params, "cvae", upstream=ds.params_hash)
+    bank = ObjectBank(params, manifests_root)
+    split = make_split(ds, bank, int(tc["cloud_points"]), list(cc.get("holdout_objects") or []),
+                       float(cc["holdout_fraction"]), int(tc["seed"]))
+    train, seen = split.split == "train", split.split == "seen"
+    if not train.any():
+        raise StageError("no training grasps left after the hold-out split", path=params_path,
+                         field="train.cvae.holdout_objects")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    clouds = torch.as_tensor(split.clouds).float()
+    models, metrics = {}, {"params_hash": phash, "dataset_params_hash": ds.params_hash,
+                           "grasps": {k: int((split.split == k).sum()) for k in ("train", "seen", "unseen")},
+                           "models": {}}
+    for m_i, mode in enumerate(MODES):
+        seed_all(int(tc["seed"]) + m_i)
+        model = LitCvae(encoder=tc["encoder"], cvae={k: cc[k] for k in ("latent", "hidden", "kl_weight",
+                                                                         "tip_weight") if k in cc},
+                        mode=mode, lr=float(cc["lr"]), params_hash=phash)
+        model.clouds = clouds
+        trainer = make_trainer(f"cvae[{mode}]", int(cc["epochs"]), tc.get("accelerator", "cpu"), progress)
+        t0 = time.perf_counter()
+        trainer.fit(model, _loader(split, train, int(cc["batch"]), True, int(tc["seed"])),
+                    _loader(split, seen, int(cc["batch"]), False, 0))
+        fit_s = time.perf_counter() - t0
+        save_checkpoint(trainer, out / f"cvae_{mode}.ckpt")
+        model.eval()
+        cm = {k: round(float(v), 6) for k, v in trainer.callback_metrics.items()}
+        metrics["models"][mode] = {**cm, "fit_s": round(fit_s, 2), "epochs": int(cc["epochs"]),
+                                   "completions_per_s": round(sampling_rate(model, split.clouds[0]), 1)}
+        models[mode] = model
+    t0 = time.perf_counter()
+    metrics["completion_feasibility"] = completion_rates(models, ds, split, params, cc, int(tc["seed"]),
+                                                         manifests_root)
+    metrics["completion_eval_s"] = round(time.perf_counter() - t0, 2)
+    write_json(out / "metrics.json", metrics)
+    return metrics

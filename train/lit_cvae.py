@@ -1,0 +1,55 @@
+"""Lightning wrapper of one :class:`~train.cvae.GraspCVAE` (one mode)."""
+
+from __future__ import annotations
+
+import lightning as L
+import torch
+
+from train.cvae import CvaeConfig, GraspCVAE, condition
+from train.pointnet2 import EncoderConfig
+
+
+class LitCvae(L.LightningModule):
+    """Batches are (cloud index (B,), tips (B, 5, 3)); ``clouds`` (U, N, 3) is set before fitting
+    and each distinct cloud of a batch is encoded once."""
+
+    def __init__(self, encoder: dict, cvae: dict, mode: str, lr: float, params_hash: str, kind: str = "cvae"):
+        super().__init__()
+        self.save_hyperparameters()
+        self.mode = mode
+        self.net = GraspCVAE(EncoderConfig.from_dict(encoder), CvaeConfig.from_dict(cvae))
+        self.clouds: torch.Tensor | None = None
+
+    def _step(self, batch, stage: str):
+        idx, tips = batch
+        u, inv = torch.unique(idx, return_inverse=True)
+        feat = self.net.encode_clouds(self.clouds[u])[inv]
+        cond = condition(tips[:, 0], tips[:, 1], self.mode)
+        target = tips[:, 2:].reshape(len(tips), 9)
+        recon, mu, logvar = self.net(feat, cond, target)
+        loss, parts = self.net.loss(recon, target, mu, logvar)
+        self.log(f"{stage}_loss", loss, prog_bar=True, on_epoch=True, on_step=False, batch_size=len(tips))
+        self.log(f"{stage}_tip_rmse_mm", 1e3 * torch.sqrt(parts["tip_mse"] / 3), on_epoch=True, on_step=False,
+                 batch_size=len(tips))
+        return loss
+
+    def training_step(self, batch, _):
+        return self._step(batch, "train")
+
+    def validation_step(self, batch, _):
+        self._step(batch, "val")
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
+
+    @torch.no_grad()
+    def complete(self, cloud: torch.Tensor, thumb: torch.Tensor, index: torch.Tensor, n: int,
+                 generator: torch.Generator | None = None) -> torch.Tensor:
+        """``n`` five-finger completions (B, n, 5, 3) for B conditions on one cloud (N, 3): the
+        given thumb/index (B, 3) each (ignored for the absent finger: it is returned as the
+        invalid token) and sampled middle, ring, little. Object frame, metres."""
+        feat = self.net.encode_clouds(cloud[None].float()).expand(len(thumb), -1)
+        cond = condition(thumb.float(), index.float(), self.mode)
+        others = self.net.sample(feat, cond, n, generator)
+        given = cond.reshape(-1, 1, 2, 3).expand(-1, n, -1, -1)
+        return torch.cat([given, others], dim=2)

@@ -1,0 +1,100 @@
+"""PointNet++ encoder (Qi et al. 2017): two set-abstraction levels and a global level.
+
+Input: clouds (B, N, 3 + C), xyz in metres (object frame) followed by C per-point feature
+channels (the score function's environment distance). Output: one feature vector (B, F) per
+cloud. ``use_xyz=False`` keeps xyz for sampling and grouping only and hides it from the MLPs (the
+ablation `no_shape`: the network sees the distance values, not the shape).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+from torch import nn
+
+from train.point_ops import ball_query, farthest_point_sample, gather
+
+
+def mlp(sizes: list[int], last_relu: bool = True) -> nn.Sequential:
+    """Linear layers over the last dimension with ReLU between (and after the last if asked)."""
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+        layers.append(nn.Linear(a, b))
+        if last_relu or i < len(sizes) - 2:
+            layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    """Sizes of the encoder (``params.yaml: train.encoder``)."""
+
+    sa1_centres: int = 128
+    sa1_radius_m: float = 0.04
+    sa1_neighbours: int = 16
+    sa1_mlp: tuple[int, ...] = (32, 32, 64)
+    sa2_centres: int = 32
+    sa2_radius_m: float = 0.08
+    sa2_neighbours: int = 16
+    sa2_mlp: tuple[int, ...] = (64, 64, 128)
+    global_mlp: tuple[int, ...] = (128, 256)
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "EncoderConfig":
+        d = dict(d or {})
+        kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items() if k in cls.__dataclass_fields__}
+        return cls(**kw)
+
+    @property
+    def out_dim(self) -> int:
+        return self.global_mlp[-1]
+
+
+class SetAbstraction(nn.Module):
+    """Sample ``centres`` points, group ``neighbours`` within ``radius`` of each, shared MLP, max pool."""
+
+    def __init__(self, in_feat: int, sizes: tuple[int, ...], centres: int, radius: float, neighbours: int,
+                 use_xyz: bool):
+        super().__init__()
+        self.centres, self.radius, self.neighbours, self.use_xyz = centres, radius, neighbours, use_xyz
+        self.mlp = mlp([in_feat + (3 if use_xyz else 0), *sizes])
+
+    def group(self, xyz: torch.Tensor, feat: torch.Tensor | None):
+        """(new_xyz (B, M, 3), grouped input (B, M, k, D)) for clouds xyz (B, N, 3), feat (B, N, C)."""
+        new_xyz = gather(xyz, farthest_point_sample(xyz, self.centres))
+        idx = ball_query(xyz, new_xyz, self.radius, self.neighbours)
+        parts = []
+        if self.use_xyz:
+            parts.append((gather(xyz, idx) - new_xyz[:, :, None]) / self.radius)
+        if feat is not None:
+            parts.append(gather(feat, idx))
+        return new_xyz, torch.cat(parts, -1)
+
+    def forward(self, xyz: torch.Tensor, feat: torch.Tensor | None):
+        new_xyz, grouped = self.group(xyz, feat)
+        return new_xyz, self.mlp(grouped).max(dim=2).values
+
+
+class PointNet2Encoder(nn.Module):
+    """Clouds (B, N, 3 + in_feat) -> features (B, cfg.out_dim)."""
+
+    def __init__(self, cfg: EncoderConfig, in_feat: int = 0, use_xyz: bool = True):
+        super().__init__()
+        if in_feat == 0 and not use_xyz:
+            raise ValueError("the encoder needs xyz features or at least one feature channel")
+        self.cfg, self.in_feat, self.use_xyz = cfg, in_feat, use_xyz
+        self.sa1 = SetAbstraction(in_feat, cfg.sa1_mlp, cfg.sa1_centres, cfg.sa1_radius_m, cfg.sa1_neighbours,
+                                  use_xyz)
+        self.sa2 = SetAbstraction(cfg.sa1_mlp[-1], cfg.sa2_mlp, cfg.sa2_centres, cfg.sa2_radius_m,
+                                  cfg.sa2_neighbours, use_xyz)
+        self.glob = mlp([cfg.sa2_mlp[-1] + (3 if use_xyz else 0), *cfg.global_mlp])
+
+    def forward(self, cloud: torch.Tensor) -> torch.Tensor:
+        xyz = cloud[..., :3]
+        feat = cloud[..., 3:3 + self.in_feat] if self.in_feat else None
+        xyz1, f1 = self.sa1(xyz, feat)
+        xyz2, f2 = self.sa2(xyz1, f1)
+        g = torch.cat([xyz2, f2], -1) if self.use_xyz else f2
+        return self.glob(g).max(dim=1).values

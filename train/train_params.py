@@ -1,0 +1,29 @@
+"""``params.yaml: train``: the training stages' settings, checked, with the hash each model
+records (a checkpoint made with other settings is refused by :func:`train.checkpoint.load_model`)."""
+
+from __future__ import annotations
+
+from pregrasp.errors import ManifestError
+from pregrasp.io.content_hash import params_hash
+
+REQUIRED = {"seed": int, "cloud_points": int, "encoder": dict, "cvae": dict, "labels": dict, "pretrain": dict,
+            "score": dict}
+
+
+def train_section(params: dict, params_path=None) -> dict:
+    """``params['train']`` after a type check of its top-level keys (ManifestError naming the field)."""
+    tc = params.get("train")
+    if not isinstance(tc, dict):
+        raise ManifestError("expected a 'train' mapping", path=params_path, field="train")
+    for k, t in REQUIRED.items():
+        if not isinstance(tc.get(k), t) or isinstance(tc.get(k), bool):
+            raise ManifestError(f"expected {t.__name__}, got {tc.get(k)!r}", path=params_path, field=f"train.{k}")
+    return tc
+
+
+def stage_hash(params: dict, *sections: str, upstream: str | None = None) -> str:
+    """Hash of ``train.seed``, ``train.cloud_points``, ``train.encoder`` and the named
+    ``train`` sections, plus the hash of what the stage consumed (``upstream``)."""
+    tc = params["train"]
+    return params_hash({"seed": tc["seed"], "cloud_points": tc["cloud_points"], "encoder": tc["encoder"],
+                        **{s: tc[s] for s in sections}, "upstream": upstream})
