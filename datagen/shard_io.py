@@ -196,10 +196,12 @@ def _split(path: Path) -> tuple[Path, str]:
     return path.parent, name
 
 
-def read_json_record(path: Path, need: dict[str, type | tuple], what: str = "") -> dict:
+def read_json_record(path: Path, need: dict[str, type | tuple], what: str = "",
+                     format_version: int | None = FORMAT_VERSION) -> dict:
     """A JSON object from ``path`` holding at least the fields of ``need`` (name -> type; a bool
-    never passes for a number) in this code's :data:`FORMAT_VERSION`; StageError naming the file
-    and field otherwise. ``what`` prefixes the messages ("shard record ")."""
+    never passes for a number) in ``format_version`` (default this module's :data:`FORMAT_VERSION`;
+    None: not checked); StageError naming the file and field otherwise. ``what`` prefixes the
+    messages ("shard record ")."""
     try:
         rec = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -210,8 +212,8 @@ def read_json_record(path: Path, need: dict[str, type | tuple], what: str = "") 
         value = rec.get(field)
         if not isinstance(value, typ) or (isinstance(value, bool) and typ is not bool):
             raise StageError("missing or of the wrong type", path=path, field=field)
-    if rec.get("format_version") != FORMAT_VERSION:
-        raise StageError(f"format version {rec.get('format_version')}, this code reads {FORMAT_VERSION}",
+    if format_version is not None and rec.get("format_version") != format_version:
+        raise StageError(f"format version {rec.get('format_version')}, this code reads {format_version}",
                          path=path, field="format_version")
     return rec
 

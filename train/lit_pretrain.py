@@ -1,0 +1,47 @@
+"""Lightning wrapper of the encoder pretraining task (see :mod:`train.pretrain_stage`)."""
+
+from __future__ import annotations
+
+import lightning as L
+import torch
+
+from train.cvae import POSITION_SCALE_M
+from train.pointnet2 import EncoderConfig, mlp
+from train.score_net import make_encoder
+
+
+class LitPretrain(L.LightningModule):
+    """Encoder + query head: (cloud (N, 4), query point (3), query normal (3)) -> clearance in [0, 1].
+
+    Batches are (cloud index (B,), queries (B, Q, 6), targets (B, Q)); ``clouds`` (U, N, 4) is set
+    before fitting."""
+
+    def __init__(self, encoder: dict, layout: str, lr: float, params_hash: str, kind: str = "pretrain"):
+        super().__init__()
+        self.save_hyperparameters()
+        cfg = EncoderConfig.from_dict(encoder)
+        self.encoder = make_encoder(cfg, layout)
+        self.head = mlp([cfg.out_dim + 6, 128, 128, 1], last_relu=False)
+        self.clouds: torch.Tensor | None = None
+
+    def predict_clearance(self, feat: torch.Tensor, queries: torch.Tensor) -> torch.Tensor:
+        q = torch.cat([queries[..., :3] / POSITION_SCALE_M, queries[..., 3:]], -1)
+        f = feat[:, None].expand(-1, q.shape[1], -1)
+        return torch.sigmoid(self.head(torch.cat([f, q], -1))[..., 0])
+
+    def _loss(self, batch):
+        idx, queries, y = batch
+        u, inv = torch.unique(idx, return_inverse=True)
+        feat = self.encoder(self.clouds[u])[inv]
+        return ((self.predict_clearance(feat, queries) - y) ** 2).mean()
+
+    def training_step(self, batch, _):
+        loss = self._loss(batch)
+        self.log("train_mse", loss, on_epoch=True, on_step=False, prog_bar=True, batch_size=len(batch[0]))
+        return loss
+
+    def validation_step(self, batch, _):
+        self.log("val_mse", self._loss(batch), on_epoch=True, batch_size=len(batch[0]))
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)

@@ -1,0 +1,51 @@
+"""Lightning wrapper of the score function (one variant)."""
+
+from __future__ import annotations
+
+import lightning as L
+import torch
+
+from train.pointnet2 import EncoderConfig
+from train.score_net import VARIANTS, ScoreNet
+
+
+class LitScore(L.LightningModule):
+    """Batches are (cloud index (B,), condition (B, 6), label (B,)); ``clouds`` (U, N, 4) is set
+    before fitting. MSE on the sigmoid output (as the public implementation). A frozen encoder
+    (pretrained variants) runs without gradients."""
+
+    def __init__(self, encoder: dict, hidden: list, variant: str, lr: float, params_hash: str, kind: str = "score"):
+        super().__init__()
+        self.save_hyperparameters()
+        self.net = ScoreNet(EncoderConfig.from_dict(encoder), variant, tuple(hidden))
+        self.frozen = VARIANTS[variant][1]
+        self.clouds: torch.Tensor | None = None
+
+    def freeze_encoder(self, state: dict) -> None:
+        self.net.encoder.load_state_dict(state)
+        for p in self.net.encoder.parameters():
+            p.requires_grad_(False)
+
+    def _pred(self, idx, cond):
+        u, inv = torch.unique(idx, return_inverse=True)
+        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen):
+            feat = self.net.features(self.clouds[u])
+        return self.net.score(feat[inv], cond)
+
+    def training_step(self, batch, _):
+        idx, cond, y = batch
+        loss = ((self._pred(idx, cond) - y) ** 2).mean()
+        self.log("train_mse", loss, on_epoch=True, on_step=False, prog_bar=True, batch_size=len(y))
+        return loss
+
+    def validation_step(self, batch, _):
+        idx, cond, y = batch
+        self.log("val_mse", ((self._pred(idx, cond) - y) ** 2).mean(), on_epoch=True, batch_size=len(y))
+
+    def configure_optimizers(self):
+        return torch.optim.Adam([p for p in self.parameters() if p.requires_grad], lr=self.hparams.lr)
+
+    @torch.no_grad()
+    def predict(self, clouds: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        """Scores (B,) for clouds (B, N, 4) and conditions (B, 6) (object frame, tokens for absent fingers)."""
+        return self.net(clouds.float(), cond.float())

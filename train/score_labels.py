@@ -1,0 +1,208 @@
+"""The ``score_labels`` stage: labels for the score function, made as the paper makes them.
+
+For every context cell of the dataset (and, with ``labels.free_context``, every object and scale
+with no environment at all, the input of the context-free score s_n) it draws
+``labels.per_cell`` conditions: a mode (thumb, index or both) and the thumb and/or index contact,
+taken from a dataset grasp of the cell (fraction ``labels.from_dataset``) or from random surface
+points a pad can touch. The matching generator completes ``labels.completions`` (P) grasps; each
+is checked in the cell's context (:mod:`datagen.grasp_check`); the label is feasible / P.
+
+Output ``OUT/shards/<cell_key>.npz`` (+ ``.json`` record) per cell and ``OUT/labels.json``.
+Resume: a shard whose record has the stage's hash and the cell's seed is kept. A label shard
+depends on the generators' *parameters* (their recorded hash), not on their weights, so adding
+an object to the dataset (which retrains the generators) labels only the new object's cells.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from datagen.grasp_library import GraspLibrary
+from datagen.shard_io import cell_key, read_json_record
+from datagen.stage import cell_seed
+from pregrasp.errors import StageError
+from pregrasp.executor import Failure, make_executor
+from pregrasp.io.atomic_write import atomic_path, write_json
+from pregrasp.io.content_hash import file_sha256
+from train.cvae import INVALID_TOKEN, MODES
+from train.train_params import stage_hash, train_section
+
+SHARDS = "shards"
+MANIFEST = "labels.json"
+
+
+@dataclass(frozen=True)
+class LabelCell:
+    key: str
+    object_id: str
+    context_id: str
+    scale: tuple[float, float, float]
+    seed: int
+
+
+@dataclass(frozen=True)
+class _Job:
+    cell: LabelCell
+    params: dict
+    phash: str
+    dataset_dir: str
+    cvae_dir: str
+    out: str
+    manifests_root: str | None
+
+
+def plan_label_cells(ds_manifest: dict, params: dict) -> list[LabelCell]:
+    """The dataset's cells (their own seeds), then one 'free' cell per (object, scale)."""
+    cells = [LabelCell(r["cell_key"], r["object_id"], r["context_id"], tuple(r["scale"]), int(r["seed"]))
+             for r in ds_manifest["cells"]]
+    if params["train"]["labels"].get("free_context", True):
+        seen = set()
+        for r in ds_manifest["cells"]:
+            k = cell_key(r["object_id"], "free", r["scale"])
+            if k not in seen:
+                seen.add(k)
+                cells.append(LabelCell(k, r["object_id"], "free", tuple(r["scale"]),
+                                       cell_seed(int(ds_manifest["seed"]), k)))
+    return cells
+
+
+_CACHE: dict = {}
+
+
+def _worker_state(job: _Job):
+    """Dataset, grasp library and generators, loaded once per worker process."""
+    key = (job.dataset_dir, job.cvae_dir)
+    if key not in _CACHE:
+        import torch
+
+        from datagen.dataset import load_dataset
+        from train.checkpoint import load_model
+
+        torch.set_num_threads(1)
+        ds = load_dataset(job.dataset_dir)
+        lib = GraspLibrary(ds.contacts, ds.hand_q, ds.object_pose, ds.object_id)
+        models = {m: load_model(Path(job.cvae_dir) / f"cvae_{m}.ckpt", "cvae") for m in MODES}
+        _CACHE.clear()
+        _CACHE[key] = (ds, lib, models)
+    return _CACHE[key]
+
+
+def label_cell(job: _Job) -> dict:
+    """Worker: label one cell and write its shard; returns its record."""
+    from datagen.cell import PreparedCell
+    from train.completion import feasible_completions
+    from train.object_clouds import ObjectBank
+
+    t0 = time.perf_counter()
+    c, lc = job.cell, job.params["train"]["labels"]
+    ds, lib, models = _worker_state(job)
+    cell = PreparedCell(c.object_id, c.context_id, c.scale, c.seed, job.params, job.manifests_root)
+    cloud = ObjectBank(job.params, job.manifests_root).cloud(c.object_id, c.scale,
+                                                             int(job.params["train"]["cloud_points"]))
+    same = (ds.object_id == c.object_id) & np.all(np.isclose(ds.scale, c.scale), axis=1)
+    own = np.flatnonzero(same & (ds.cell_key == c.key)) if c.context_id != "free" else np.flatnonzero(same)
+    rng = np.random.default_rng(c.seed)
+    eligible = np.flatnonzero(cell.clear_of_obstacles)
+    n = int(lc["per_cell"])
+    modes = rng.integers(len(MODES), size=n)
+    from_ds = (rng.random(n) < float(lc["from_dataset"])) & (len(own) > 0)
+    thumb, index = np.zeros((n, 3)), np.zeros((n, 3))
+    for i in range(n):
+        if from_ds[i]:
+            g = own[rng.integers(len(own))]
+            thumb[i], index[i] = ds.contacts[g, 0], ds.contacts[g, 1]
+        else:
+            thumb[i], index[i] = cell.pts[eligible[rng.integers(len(eligible), size=2)]]
+    labels = np.zeros(n)
+    P = int(lc["completions"])
+    for i in range(n):
+        m = models[MODES[modes[i]]]
+        f = feasible_completions(m, cell, cloud, thumb[i:i + 1], index[i:i + 1], P, c.seed + i, lib,
+                                 int(lc["check_restarts"]))
+        labels[i] = f.mean()
+    thumb[modes == MODES.index("index")] = INVALID_TOKEN
+    index[modes == MODES.index("thumb")] = INVALID_TOKEN
+    arrays = {"mode": modes.astype(np.int64), "thumb": thumb, "index": index, "label": labels,
+              "from_dataset": from_ds, "object_pose": cell.T,
+              "env_box_poses": np.stack([b.pose for b in cell.ctx.boxes]) if cell.ctx.boxes else np.zeros((0, 4, 4)),
+              "env_box_half_extents": np.stack([b.half_extents_m for b in cell.ctx.boxes]) if cell.ctx.boxes
+              else np.zeros((0, 3)), "scale": np.asarray(c.scale, float)}
+    shards = Path(job.out) / SHARDS
+    npz = shards / f"{c.key}.npz"
+    with atomic_path(npz) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+    rec = {"cell_key": c.key, "object_id": c.object_id, "context_id": c.context_id, "scale": list(c.scale),
+           "seed": c.seed, "params_hash": job.phash, "n_labels": n, "mean_label": round(float(labels.mean()), 6),
+           "npz_sha256": file_sha256(npz)}
+    write_json(shards / f"{c.key}.json", rec)
+    write_json(shards / f"{c.key}.timing.json", {"wall_s": round(time.perf_counter() - t0, 3),
+                                                 "checks": n * P})
+    return rec
+
+
+def _current(out: Path, c: LabelCell, phash: str) -> dict | None:
+    meta = out / SHARDS / f"{c.key}.json"
+    npz = out / SHARDS / f"{c.key}.npz"
+    if not meta.is_file() or not npz.is_file():
+        return None
+    try:
+        rec = read_json_record(meta, {"params_hash": str, "seed": int, "npz_sha256": str}, format_version=None)
+    except StageError:
+        return None
+    if (rec["params_hash"], rec["seed"]) != (phash, c.seed) or file_sha256(npz) != rec["npz_sha256"]:
+        return None
+    return rec
+
+
+def labels_hash(params: dict, cvae_hash: str) -> str:
+    return stage_hash(params, "labels", upstream=cvae_hash)
+
+
+def run_score_labels(params: dict, dataset_dir: Path, cvae_dir: Path, out: Path, params_path=None,
+                     manifests_root=None) -> dict:
+    """Label every planned cell that has no current shard; write ``labels.json``; returns it."""
+    from datagen.dataset import read_dataset_manifest
+
+    train_section(params, params_path)
+    t0 = time.perf_counter()
+    ds_m = read_dataset_manifest(dataset_dir)
+    metrics = Path(cvae_dir) / "metrics.json"
+    if not metrics.is_file():
+        raise StageError("generator metrics missing (run the train_cvae stage first)", path=metrics)
+    cvae_hash = read_json_record(metrics, {"params_hash": str}, format_version=None)["params_hash"]
+    phash = labels_hash(params, cvae_hash)
+    out = Path(out)
+    (out / SHARDS).mkdir(parents=True, exist_ok=True)
+    cells = plan_label_cells(ds_m, params)
+    have = {c.key: r for c in cells if (r := _current(out, c, phash)) is not None}
+    todo = [c for c in cells if c.key not in have]
+    if todo:
+        (out / MANIFEST).unlink(missing_ok=True)
+    root = str(manifests_root) if manifests_root else None
+    jobs = [_Job(c, params, phash, str(dataset_dir), str(cvae_dir), str(out), root) for c in todo]
+    results = make_executor(params.get("executor")).map(label_cell, jobs, desc="score labels")
+    failed = {}
+    for j, r in zip(jobs, results):
+        if isinstance(r, Failure):
+            failed[j.cell.key] = r.error
+        else:
+            have[j.cell.key] = r
+    rows = [have[c.key] for c in cells if c.key in have]
+    wall = time.perf_counter() - t0
+    n_new = sum(have[c.key]["n_labels"] for c in todo if c.key in have)
+    manifest = {"params_hash": phash, "cvae_params_hash": cvae_hash, "cells": rows,
+                "failed": dict(sorted(failed.items())),
+                "totals": {"cells": len(rows), "labels": sum(r["n_labels"] for r in rows),
+                           "mean_label": round(float(np.mean([r["mean_label"] for r in rows])), 6) if rows else 0.0}}
+    write_json(out / MANIFEST, manifest)
+    write_json(out / "timings.json", {"wall_s": round(wall, 2), "cells_computed": len(todo) - len(failed),
+                                      "cells_resumed": len(cells) - len(todo),
+                                      "labels_per_s": round(n_new / wall, 3) if n_new else None})
+    if failed:
+        raise StageError(f"{len(failed)} label cells failed: " + "; ".join(f"{k}: {e}" for k, e in failed.items()))
+    return manifest
