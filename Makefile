@@ -5,10 +5,11 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: help install assets demo test test-slow bench clean
+.PHONY: help install assets demo retrain test test-slow bench clean
 
 help:
 	@echo "make demo       small end-to-end pipeline run (smoke profile)"
+	@echo "make retrain    after adding manifests/objects/<id>.yaml: new shards and labels, retrained models"
 	@echo "make test       the test suite (default markers: not slow)"
 	@echo "make test-slow  the slow tests too"
 	@echo "make bench      benchmarks (JSON under bench/)"
@@ -18,6 +19,9 @@ $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info[:2] == (3, 11), "Python 3.11 is required, found " + sys.version.split()[0]'
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check uv
+	# torch first, with pip: it takes the CPU build where the machine provides one (uv would fetch
+	# the multi-GB CUDA build from PyPI); the exact pin then satisfies the 'train' extra as is
+	$(BIN)/python -m pip install -q --disable-pip-version-check torch==2.13.0
 	$(BIN)/uv pip install --python $(BIN)/python -q -e '.[dev]'
 	@touch $(STAMP)
 
@@ -32,6 +36,17 @@ demo: assets
 	@echo "demo outputs: $(CURDIR)/data/"
 	@echo "  assets summary:  data/assets/summary.json"
 	@echo "  grasp dataset:   data/datagen/dataset.json (load with datagen.dataset.load_dataset('data/datagen'))"
+	@echo "  models:          data/train/{cvae,pretrain,score}/*.ckpt (load with train.checkpoint.load_model)"
+	@echo "  model metrics:   data/train/*/metrics.json"
+
+# Add an object: put manifests/objects/<id>.yaml in place and list <id> under the profile's
+# datagen.objects (or use 'objects: all'). DVC reruns what depends on it; datagen and the score
+# labels compute only the new cells (the others are current and resumed), the models retrain.
+retrain: assets
+	@test -d .dvc || $(BIN)/dvc init -q --no-scm
+	@$(BIN)/python -c 'import json,pathlib; p=pathlib.Path("data/train/score/metrics.json"); p.exists() and pathlib.Path("data/train/score/metrics.previous.json").write_text(p.read_text())'
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro train_score train_cvae
+	@$(BIN)/python -m train.compare_metrics data/train/score/metrics.previous.json data/train/score/metrics.json
 
 test: assets
 	$(BIN)/pytest -q

@@ -33,3 +33,76 @@ stages:
     outs:
       - data/datagen:
           persist: true
+  train_cvae:
+    cmd: pregrasp train cvae --params params.yaml --dataset data/datagen --out data/train/cvae
+    deps:
+      - data/datagen/dataset.json
+      - train
+      - datagen/grasp_check.py
+      - datagen/grasp_library.py
+    params:
+      - profile
+      - profiles
+      - train
+    outs:
+      - data/train/cvae/cvae_thumb.ckpt
+      - data/train/cvae/cvae_index.ckpt
+      - data/train/cvae/cvae_both.ckpt
+    metrics:
+      - data/train/cvae/metrics.json:
+          cache: false
+  score_labels:
+    cmd: pregrasp train labels --params params.yaml --dataset data/datagen --cvae data/train/cvae --out data/train/labels
+    deps:
+      - data/datagen/dataset.json
+      - data/train/cvae/metrics.json
+      - train/score_labels.py
+      - train/completion.py
+      - datagen/grasp_check.py
+    params:
+      - profile
+      - profiles
+      - train
+    outs:
+      - data/train/labels:
+          persist: true
+  pretrain_encoder:
+    cmd: pregrasp train pretrain --params params.yaml --dataset data/datagen --out data/train/pretrain
+    deps:
+      - data/datagen/dataset.json
+      - train/pretrain_stage.py
+      - train/lit_pretrain.py
+      - train/pointnet2.py
+    params:
+      - profile
+      - profiles
+      - train
+    outs:
+      - data/train/pretrain/encoder_xyz_sdf.ckpt
+      - data/train/pretrain/encoder_xyz.ckpt
+      - data/train/pretrain/encoder_sdf.ckpt
+    metrics:
+      - data/train/pretrain/metrics.json:
+          cache: false
+  train_score:
+    cmd: pregrasp train score --params params.yaml --labels data/train/labels --pretrain data/train/pretrain --out data/train/score
+    deps:
+      - data/train/labels
+      - data/train/pretrain/encoder_xyz_sdf.ckpt
+      - data/train/pretrain/encoder_xyz.ckpt
+      - data/train/pretrain/encoder_sdf.ckpt
+      - train/score_stage.py
+      - train/lit_score.py
+      - train/score_net.py
+    params:
+      - profile
+      - profiles
+      - train
+    outs:
+      - data/train/score/score_full.ckpt
+      - data/train/score/score_no_sdf.ckpt
+      - data/train/score/score_no_shape.ckpt
+      - data/train/score/score_no_pretrain.ckpt
+    metrics:
+      - data/train/score/metrics.json:
+          cache: false

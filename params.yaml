@@ -72,8 +72,9 @@ train:
     check_restarts: 8
   pretrain:
     queries_per_cloud: 64
-    epochs: 20
-    batch: 16
+    clouds_per_context: 4   # point subsets (and query sets) per object, scale and context
+    epochs: 60
+    batch: 8
     lr: 0.001
   score:
     variants: [full, no_sdf, no_shape, no_pretrain]
@@ -94,8 +95,8 @@ profiles:
     train:
       cvae: {epochs: 80, batch: 32, eval_grasps_per_cell: 2}
       labels: {per_cell: 8}
-      pretrain: {epochs: 5}
-      score: {epochs: 15}
+      pretrain: {epochs: 30}
+      score: {epochs: 60}
   paper:                # the full reproduction
     assets:
       objects: all

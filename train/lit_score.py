@@ -11,8 +11,11 @@ from train.score_net import VARIANTS, ScoreNet
 
 class LitScore(L.LightningModule):
     """Batches are (cloud index (B,), condition (B, 6), label (B,)); ``clouds`` (U, N, 4) is set
-    before fitting. MSE on the sigmoid output (as the public implementation). A frozen encoder
-    (pretrained variants) runs without gradients."""
+    before fitting. Loss: binary cross-entropy on the logit against the soft label (feasible / P).
+    The public implementation uses MSE on the sigmoid output; with most labels near 0 that
+    saturates the sigmoid early and every variant collapses to a constant (seen here: the same
+    MSE for all four). Cross-entropy keeps a gradient there; MSE stays the reported metric.
+    A frozen encoder (pretrained variants) runs without gradients."""
 
     def __init__(self, encoder: dict, hidden: list, variant: str, lr: float, params_hash: str, kind: str = "score"):
         super().__init__()
@@ -26,21 +29,24 @@ class LitScore(L.LightningModule):
         for p in self.net.encoder.parameters():
             p.requires_grad_(False)
 
-    def _pred(self, idx, cond):
+    def _logit(self, idx, cond):
         u, inv = torch.unique(idx, return_inverse=True)
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen):
             feat = self.net.features(self.clouds[u])
-        return self.net.score(feat[inv], cond)
+        return self.net.logit(feat[inv], cond)
 
     def training_step(self, batch, _):
         idx, cond, y = batch
-        loss = ((self._pred(idx, cond) - y) ** 2).mean()
-        self.log("train_mse", loss, on_epoch=True, on_step=False, prog_bar=True, batch_size=len(y))
+        z = self._logit(idx, cond)
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(z, y)
+        self.log("train_bce", loss, on_epoch=True, on_step=False, prog_bar=True, batch_size=len(y))
+        self.log("train_mse", ((torch.sigmoid(z) - y) ** 2).mean(), on_epoch=True, on_step=False, batch_size=len(y))
         return loss
 
     def validation_step(self, batch, _):
         idx, cond, y = batch
-        self.log("val_mse", ((self._pred(idx, cond) - y) ** 2).mean(), on_epoch=True, batch_size=len(y))
+        self.log("val_mse", ((torch.sigmoid(self._logit(idx, cond)) - y) ** 2).mean(), on_epoch=True,
+                 batch_size=len(y))
 
     def configure_optimizers(self):
         return torch.optim.Adam([p for p in self.parameters() if p.requires_grad], lr=self.hparams.lr)

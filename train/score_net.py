@@ -51,8 +51,12 @@ class ScoreNet(nn.Module):
     def features(self, clouds: torch.Tensor) -> torch.Tensor:
         return self.encoder(clouds)
 
+    def logit(self, feat: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        """Logits (B,) for cloud features (B, F) and conditions (B, 6)."""
+        return self.head(torch.cat([feat, encode_condition(cond)], -1))[..., 0]
+
     def score(self, feat: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
-        return torch.sigmoid(self.head(torch.cat([feat, encode_condition(cond)], -1))[..., 0])
+        return torch.sigmoid(self.logit(feat, cond))
 
     def forward(self, clouds: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         return self.score(self.features(clouds), cond)

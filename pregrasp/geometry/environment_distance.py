@@ -37,3 +37,28 @@ def box_distance(points_w: np.ndarray, box_poses: np.ndarray, box_half_extents: 
 def visible_mask(distance: np.ndarray, occlusion_m: float = OCCLUSION_M) -> np.ndarray:
     """(N,) True where a point is not occluded (farther than ``occlusion_m`` from every box)."""
     return np.asarray(distance) > occlusion_m
+
+
+def ray_clearance(points_w: np.ndarray, dirs_w: np.ndarray, box_poses: np.ndarray, box_half_extents: np.ndarray,
+                  t_max: float) -> np.ndarray:
+    """Free length (N,) metres along unit rays from world points (N, 3) in directions (N, 3) before
+    they enter a box, capped at ``t_max`` (slab test per box; a ray starting inside a box: 0)."""
+    p = np.asarray(points_w, float)
+    d = np.asarray(dirs_w, float)
+    best = np.full(len(p), float(t_max))
+    for T, h in zip(np.asarray(box_poses, float), np.asarray(box_half_extents, float)):
+        if not np.any(h > 0):
+            continue
+        lp = (p - T[:3, 3]) @ T[:3, :3]
+        ld = d @ T[:3, :3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / ld
+            t1, t2 = (-h - lp) * inv, (h - lp) * inv
+        t1 = np.where(np.isnan(t1), -np.inf, t1)
+        t2 = np.where(np.isnan(t2), np.inf, t2)
+        t_near = np.minimum(t1, t2).max(axis=1)
+        t_far = np.maximum(t1, t2).min(axis=1)
+        hit = (t_far >= np.maximum(t_near, 0.0))
+        t_enter = np.where(t_near > 0, t_near, 0.0)
+        best = np.where(hit, np.minimum(best, t_enter), best)
+    return best

@@ -1,0 +1,86 @@
+"""``pregrasp train cvae|labels|pretrain|score``: the DVC training stages."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def _params(args):
+    from pregrasp.params import resolve_params
+
+    return resolve_params(args.params, args.profile)
+
+
+def _cvae(args) -> int:
+    from train.cvae_stage import run_train_cvae
+
+    m = run_train_cvae(_params(args), Path(args.dataset), Path(args.out), params_path=args.params)
+    cf = m["completion_feasibility"]
+    print(f"train_cvae: {m['grasps']} grasps; completion feasibility seen {cf['seen']['mean']}, "
+          f"unseen {cf['unseen']['mean']} -> {args.out}/metrics.json")
+    return 0
+
+
+def _labels(args) -> int:
+    from train.score_labels import run_score_labels
+
+    m = run_score_labels(_params(args), Path(args.dataset), Path(args.cvae), Path(args.out), params_path=args.params)
+    t = json.loads((Path(args.out) / "timings.json").read_text())
+    print(f"score_labels: {m['totals']['labels']} labels in {m['totals']['cells']} cells (mean label "
+          f"{m['totals']['mean_label']}); {t['cells_computed']} cells computed, {t['cells_resumed']} resumed, "
+          f"{t['labels_per_s']} labels/s -> {args.out}/labels.json")
+    return 0
+
+
+def _pretrain(args) -> int:
+    from train.pretrain_stage import run_pretrain
+
+    m = run_pretrain(_params(args), Path(args.dataset), Path(args.out), params_path=args.params)
+    body = ", ".join(f"{k} val MSE {v['val_mse']} (mean predictor {v['mean_predictor_mse']})"
+                     for k, v in m["layouts"].items())
+    print(f"pretrain_encoder: {body} -> {args.out}/metrics.json")
+    return 0
+
+
+def _score(args) -> int:
+    from train.score_stage import run_train_score
+
+    m = run_train_score(_params(args), Path(args.labels), Path(args.pretrain), Path(args.out), params_path=args.params)
+    body = "; ".join(f"{k}: MSE {v['mse']}, Spearman {v['spearman']}, AUC {v['roc_auc']}"
+                     for k, v in m["variants"].items())
+    print(f"train_score: {body} -> {args.out}/metrics.json")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train the grasp generators and the score function (DVC stages)")
+    s = p.add_subparsers(dest="train_command", required=True)
+
+    def common(q):
+        q.add_argument("--params", default="params.yaml")
+        q.add_argument("--profile", default=None, help="smoke | paper (default: params.yaml's 'profile')")
+        q.add_argument("--out", required=True, help="output folder")
+
+    q = s.add_parser("cvae", help="the three CVAE generators and their completion feasibility")
+    common(q)
+    q.add_argument("--dataset", default="data/datagen")
+    q.set_defaults(func=_cvae)
+    q = s.add_parser("labels", help="score labels from CVAE completions checked in context (resumes)")
+    common(q)
+    q.add_argument("--dataset", default="data/datagen")
+    q.add_argument("--cvae", default="data/train/cvae")
+    q.set_defaults(func=_labels)
+    q = s.add_parser("pretrain", help="pretrain the score encoders (fingertip clearance task)")
+    common(q)
+    q.add_argument("--dataset", default="data/datagen")
+    q.set_defaults(func=_pretrain)
+    q = s.add_parser("score", help="the score function, one model per variant")
+    common(q)
+    q.add_argument("--labels", default="data/train/labels")
+    q.add_argument("--pretrain", default="data/train/pretrain")
+    q.set_defaults(func=_score)
+
+
+__all__ = ["register"]
