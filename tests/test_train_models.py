@@ -1,0 +1,187 @@
+"""The training stage's networks: PointNet++ against a slow reference, order invariance, CVAE
+shapes and the invalid token, score variants seeing what they should, checkpoint errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from pregrasp.errors import StageError  # noqa: E402
+from train.pointnet2 import EncoderConfig, PointNet2Encoder  # noqa: E402
+
+SMALL = EncoderConfig(sa1_centres=16, sa1_radius_m=0.05, sa1_neighbours=8, sa1_mlp=(8, 16), sa2_centres=4,
+                      sa2_radius_m=0.1, sa2_neighbours=6, sa2_mlp=(16, 16), global_mlp=(16, 24))
+
+
+def _cloud(n=64, seed=0, feat=1):
+    g = np.random.default_rng(seed)
+    xyz = g.normal(scale=0.05, size=(n, 3))
+    return torch.as_tensor(np.concatenate([xyz, g.random((n, feat))], 1)).float()
+
+
+def _reference_sa(layer, xyz, feat):
+    """One set-abstraction level point by point: FPS, ball query by sorted distances, MLP, max."""
+    n = len(xyz)
+    chosen = [int(((xyz - xyz.mean(0)) ** 2).sum(1).argmax())]
+    dist = ((xyz - xyz[chosen[0]]) ** 2).sum(1)
+    while len(chosen) < min(layer.centres, n):
+        nxt = int(dist.argmax())
+        chosen.append(nxt)
+        dist = torch.minimum(dist, ((xyz - xyz[nxt]) ** 2).sum(1))
+    out_xyz, out_f = [], []
+    for c in chosen:
+        d = torch.sqrt(((xyz - xyz[c]) ** 2).sum(1))
+        order = sorted(range(n), key=lambda j: float(d[j]))[: min(layer.neighbours, n)]
+        group = [j if float(d[j]) <= layer.radius else order[0] for j in order]
+        rows = []
+        for j in group:
+            parts = []
+            if layer.use_xyz:
+                parts.append((xyz[j] - xyz[c]) / layer.radius)
+            if feat is not None:
+                parts.append(feat[j])
+            rows.append(layer.mlp(torch.cat(parts)))
+        out_xyz.append(xyz[c])
+        out_f.append(torch.stack(rows).max(0).values)
+    return torch.stack(out_xyz), torch.stack(out_f)
+
+
+@pytest.mark.parametrize("use_xyz,in_feat", [(True, 1), (True, 0), (False, 1)])
+def test_encoder_matches_slow_reference(use_xyz, in_feat):
+    torch.manual_seed(0)
+    enc = PointNet2Encoder(SMALL, in_feat=in_feat, use_xyz=use_xyz)
+    cloud = _cloud(feat=1)
+    with torch.no_grad():
+        fast = enc(cloud[None])[0]
+        xyz, feat = cloud[:, :3], (cloud[:, 3:4] if in_feat else None)
+        x1, f1 = _reference_sa(enc.sa1, xyz, feat)
+        x2, f2 = _reference_sa(enc.sa2, x1, f1)
+        g = torch.cat([x2, f2], 1) if use_xyz else f2
+        slow = torch.stack([enc.glob(r) for r in g]).max(0).values
+    assert torch.allclose(fast, slow, atol=1e-5)
+
+
+def test_encoder_is_invariant_to_point_order():
+    torch.manual_seed(0)
+    enc = PointNet2Encoder(SMALL, in_feat=1)
+    cloud = _cloud(n=128, seed=3)
+    perm = torch.randperm(128, generator=torch.Generator().manual_seed(1))
+    with torch.no_grad():
+        a, b = enc(cloud[None]), enc(cloud[perm][None])
+    assert torch.allclose(a, b, atol=1e-5)
+    with torch.no_grad():  # and it does depend on the points
+        c = enc((cloud * 1.5)[None])
+    assert not torch.allclose(a, c, atol=1e-4)
+
+
+def test_cvae_shapes_and_invalid_token():
+    from train.cvae import INVALID_TOKEN, CvaeConfig, GraspCVAE, condition, encode_condition
+
+    torch.manual_seed(0)
+    net = GraspCVAE(SMALL, CvaeConfig(latent=3, hidden=(32,)))
+    thumb, index = torch.randn(5, 3) * 0.05, torch.randn(5, 3) * 0.05
+    c = condition(thumb, index, "thumb")
+    assert c.shape == (5, 6) and (c[:, 3:] == INVALID_TOKEN).all() and torch.equal(c[:, :3], thumb)
+    assert (condition(thumb, index, "index")[:, :3] == INVALID_TOKEN).all()
+    e = encode_condition(c)
+    assert e.shape == (5, 8) and (e[:, 3:6] == 0).all() and (e[:, 6] == 1).all() and (e[:, 7] == 0).all()
+    with pytest.raises(ValueError):
+        condition(thumb, index, "little")
+    feat = net.encode_clouds(_cloud(feat=0)[None, :, :3].expand(5, -1, -1))
+    recon, mu, logvar = net(feat, c, torch.zeros(5, 9))
+    assert recon.shape == (5, 9) and mu.shape == logvar.shape == (5, 3)
+    s = net.sample(feat, c, 20, torch.Generator().manual_seed(0))
+    assert s.shape == (5, 20, 3, 3) and torch.isfinite(s).all()
+    # the absent finger's position does not matter once it is the token
+    c2 = condition(thumb, index * 7.0, "thumb")
+    g = torch.Generator().manual_seed(0)
+    assert torch.equal(net.sample(feat, c2, 20, g), s)
+
+
+def test_lit_cvae_complete_returns_given_fingers():
+    from train.lit_cvae import LitCvae
+
+    torch.manual_seed(0)
+    m = LitCvae(encoder=SMALL.__dict__ | {}, cvae={"latent": 3, "hidden": [32]}, mode="both", lr=1e-3,
+                params_hash="x").eval()
+    cloud = _cloud(feat=0)[:, :3]
+    thumb, index = cloud[:3], cloud[3:6]
+    out = m.complete(cloud, thumb, index, 4)
+    assert out.shape == (3, 4, 5, 3)
+    assert torch.allclose(out[:, :, 0], thumb[:, None].expand(-1, 4, -1))
+    assert torch.allclose(out[:, :, 1], index[:, None].expand(-1, 4, -1))
+
+
+def test_score_variants_see_what_they_should():
+    from train.score_net import ScoreNet
+
+    torch.manual_seed(0)
+    cloud = _cloud(n=64, seed=2)[None]
+    cond = torch.tensor([[0.01, 0.0, 0.02, -0.01, 0.0, 0.03]])
+    other_sdf = cloud.clone()
+    other_sdf[..., 3] = torch.rand(64, generator=torch.Generator().manual_seed(5))
+    shifted = cloud.clone()
+    shifted[..., :3] += torch.tensor([0.03, -0.02, 0.01])
+    nets = {v: ScoreNet(SMALL, v, (32,)).eval() for v in ("full", "no_sdf", "no_shape", "no_pretrain")}
+    with torch.no_grad():
+        s = {v: (n(cloud, cond), n(other_sdf, cond), n(shifted, cond)) for v, n in nets.items()}
+    assert torch.allclose(s["no_sdf"][0], s["no_sdf"][1])  # blind to the distance channel
+    assert not torch.allclose(s["full"][0], s["full"][1])
+    assert torch.allclose(s["no_shape"][0], s["no_shape"][2], atol=1e-6)  # blind to where the points are
+    assert not torch.allclose(s["full"][0], s["full"][2])
+    assert not torch.allclose(s["no_shape"][0], s["no_shape"][1])
+    for v in s:
+        assert 0.0 <= float(s[v][0]) <= 1.0
+
+
+def test_checkpoint_errors(tmp_path):
+    import lightning as L
+
+    from train.checkpoint import load_model
+    from train.lit_score import LitScore
+
+    m = LitScore(encoder=dict(SMALL.__dict__), hidden=[16], variant="full", lr=1e-3, params_hash="abc")
+    trainer = L.Trainer(max_epochs=0, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False)
+    trainer.strategy.connect(m)
+    path = tmp_path / "score.ckpt"
+    trainer.save_checkpoint(path)
+    back = load_model(path, "score", expect_hash="abc")
+    cloud, cond = _cloud()[None], torch.zeros(1, 6)
+    assert torch.allclose(back.predict(cloud, cond), m.eval().predict(cloud, cond))
+    with pytest.raises(StageError, match="expected def"):
+        load_model(path, "score", expect_hash="def")
+    with pytest.raises(StageError, match="holds a 'score' model"):
+        load_model(path, "cvae")
+    bad = tmp_path / "bad.ckpt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(StageError, match="not a readable checkpoint"):
+        load_model(bad)
+    with pytest.raises(StageError, match="not found"):
+        load_model(tmp_path / "missing.ckpt")
+
+
+def test_score_metrics():
+    from train.score_metrics import roc_auc, score_metrics
+
+    assert roc_auc(np.array([1, 1, 0, 0], bool), np.array([0.9, 0.8, 0.1, 0.2])) == 1.0
+    assert roc_auc(np.array([1, 0], bool), np.array([0.1, 0.9])) == 0.0
+    assert roc_auc(np.ones(3, bool), np.arange(3)) is None
+    m = score_metrics(np.array([0.0, 0.5, 1.0]), np.array([0.1, 0.4, 0.9]))
+    assert m["spearman"] == 1.0 and m["mse"] == pytest.approx(0.01)
+
+
+def test_environment_distance_and_clearance():
+    from pregrasp.geometry.environment_distance import box_distance, ray_clearance
+
+    T = np.eye(4)
+    half = np.array([[0.1, 0.1, 0.1]])
+    pts = np.array([[0.3, 0.0, 0.0], [0.0, 0.0, 0.0], [0.2, 0.2, 0.0]])
+    d = box_distance(pts, T[None], half)
+    assert d == pytest.approx([0.2, -0.1, np.hypot(0.1, 0.1)])
+    assert box_distance(pts, np.zeros((0, 4, 4)), np.zeros((0, 3))).tolist() == [np.inf] * 3
+    dirs = np.array([[-1.0, 0, 0], [1.0, 0, 0], [1.0, 0, 0]])
+    c = ray_clearance(np.array([[0.3, 0, 0], [0.3, 0, 0], [0.0, 0, 0]]), dirs, T[None], half, 1.0)
+    assert c == pytest.approx([0.2, 1.0, 0.0])

@@ -1,0 +1,141 @@
+"""Training stages end to end at a tiny size: completion checks on a hand-made case, labels,
+seeded reruns, and adding an object (only its cells are computed)."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from pregrasp.params import resolve_params  # noqa: E402
+
+BASE = resolve_params("params.yaml", "smoke")
+
+
+def _tiny(objects):
+    p = copy.deepcopy(BASE)
+    p["executor"] = {"backend": "serial"}
+    p["datagen"].update({"objects": objects, "contexts": ["table"], "grasps_per_cell": 8,
+                         "max_attempts_per_cell": 400})
+    t = p["train"]
+    t["cloud_points"] = 128
+    t["encoder"].update({"sa1_centres": 32, "sa2_centres": 8, "sa1_mlp": [16, 32], "sa2_mlp": [32, 32],
+                         "global_mlp": [32, 64]})
+    t["cvae"].update({"epochs": 3, "hidden": [64], "holdout_objects": [], "eval_grasps_per_cell": 1,
+                      "samples": 4})
+    t["labels"].update({"per_cell": 3, "completions": 4})
+    t["pretrain"].update({"epochs": 2, "clouds_per_context": 1, "queries_per_cloud": 16})
+    t["score"].update({"epochs": 2, "variants": ["full", "no_pretrain"], "hidden": [32]})
+    return p
+
+
+class FakeGenerator:
+    """Stands in for a CVAE: returns fixed completions, so the label is known in advance."""
+
+    mode = "both"
+
+    def __init__(self, tips):
+        self.tips = torch.as_tensor(tips)
+
+    def complete(self, cloud, thumb, index, n, generator=None):
+        return self.tips[None].expand(len(thumb), -1, -1, -1)[:, :n]
+
+
+@pytest.fixture(scope="module")
+def cell_and_batch(hand):
+    from datagen.cell import PreparedCell
+    from datagen.generation import generate_cell
+
+    batch = generate_cell("036_wood_block", "table", (1.0, 1.0, 1.0), 6, 1500, 11, BASE)
+    assert len(batch) >= 2
+    return PreparedCell("036_wood_block", "table", (1.0, 1.0, 1.0), 11, BASE, None), batch
+
+
+def test_check_recertifies_dataset_grasps_independently(cell_and_batch, hand):
+    from datagen.grasp_check import check_grasps
+    from datagen.grasp_library import GraspLibrary
+
+    cell, b = cell_and_batch
+    lib = GraspLibrary(b.contacts, b.hand_q, np.repeat(b.object_pose[None], len(b), 0))
+    r = check_grasps(cell, b.contacts, library=lib)
+    assert r.feasible.mean() >= 0.5
+    T = cell.T
+    for k in np.flatnonzero(r.feasible):  # pinocchio, not our FK, puts the tips on the contacts
+        tips = hand.fingertips_pinocchio(r.hand_q[k])
+        world = cell.pts[r.contact_idx[k]] @ T[:3, :3].T + T[:3, 3]
+        assert np.linalg.norm(tips - world, axis=1).max() <= 0.005
+    squashed = np.repeat(b.contacts[:1, :1], 5, axis=1)  # five fingers on one point
+    far = b.contacts[:1] * 0 + cell.pts[cell.clear_of_obstacles][0]  # same
+    r2 = check_grasps(cell, np.concatenate([squashed, far]), library=lib)
+    assert not r2.feasible.any() and set(r2.reason) == {"spacing"}
+
+
+def test_label_of_a_hand_made_case(cell_and_batch):
+    """Ten completions that are a certified grasp and ten that put all fingers on one point: 0.5."""
+    from datagen.grasp_check import check_grasps
+    from datagen.grasp_library import GraspLibrary
+    from train.completion import feasible_completions
+
+    cell, b = cell_and_batch
+    lib = GraspLibrary(b.contacts, b.hand_q, np.repeat(b.object_pose[None], len(b), 0))
+    ok = check_grasps(cell, b.contacts, library=lib).feasible
+    good = b.contacts[int(np.argmax(ok))]
+    bad = np.repeat(good[:1], 5, axis=0)
+    fake = FakeGenerator(np.stack([good] * 10 + [bad] * 10))
+    f = feasible_completions(fake, cell, cell.pts[:128], good[None, 0], good[None, 1], 20, 0, lib)
+    assert f.shape == (1, 20)
+    assert f[0, :10].all() and not f[0, 10:].any()
+    assert f.mean() == 0.5
+
+
+def _pipeline(p, root):
+    from datagen.stage import run_datagen
+    from train.cvae_stage import run_train_cvae
+    from train.pretrain_stage import run_pretrain
+    from train.score_labels import run_score_labels
+    from train.score_stage import run_train_score
+
+    d = run_datagen(p, root / "datagen")
+    c = run_train_cvae(p, root / "datagen", root / "cvae", progress=False)
+    run_score_labels(p, root / "datagen", root / "cvae", root / "labels")
+    run_pretrain(p, root / "datagen", root / "pretrain", progress=False)
+    s = run_train_score(p, root / "labels", root / "pretrain", root / "score", progress=False)
+    return d, c, s
+
+
+def test_add_an_object_and_retrain(tmp_path, hand):
+    """The retrain story: a new object's cells are computed, the others resumed untouched, models
+    retrain; and a seeded rerun of the training gives the same metrics."""
+    from train.checkpoint import load_model
+    from train.cvae_stage import run_train_cvae
+
+    p1 = _tiny(["036_wood_block"])
+    d1, c1, s1 = _pipeline(p1, tmp_path)
+    assert d1["done"] == ["036_wood_block__table__s1.000-1.000-1.000"]
+    old = {f"{d}/{f.name}": (f.stat().st_mtime_ns, f.read_bytes()) for d in ("datagen/shards", "labels/shards")
+           for f in (tmp_path / d).glob("*.npz")}
+    assert len(old) == 3  # one datagen shard, two label shards (table, free)
+    # seeded: the same inputs train to the same metrics
+    again = run_train_cvae(p1, tmp_path / "datagen", tmp_path / "cvae_again", progress=False)
+    assert again["models"] == {k: {**v, "fit_s": again["models"][k]["fit_s"],
+                                   "completions_per_s": again["models"][k]["completions_per_s"]}
+                               for k, v in c1["models"].items()}
+    p2 = _tiny(["036_wood_block", "book"])
+    d2, c2, s2 = _pipeline(p2, tmp_path)
+    assert d2["skipped"] == ["036_wood_block__table__s1.000-1.000-1.000"]
+    assert d2["done"] == ["book__table__s1.000-1.000-1.000"]
+    t = json.loads((tmp_path / "labels" / "timings.json").read_text())
+    assert (t["cells_computed"], t["cells_resumed"]) == (2, 2)
+    for d in ("datagen/shards", "labels/shards"):
+        for f in (tmp_path / d).glob("*.npz"):
+            if f"{d}/{f.name}" in old:
+                assert (f.stat().st_mtime_ns, f.read_bytes()) == old[f"{d}/{f.name}"], f.name
+    labels = json.loads((tmp_path / "labels" / "labels.json").read_text())
+    assert {r["object_id"] for r in labels["cells"]} == {"036_wood_block", "book"}
+    assert set(s2["variants"]) == {"full", "no_pretrain"}
+    m = load_model(tmp_path / "score" / "score_full.ckpt", "score", expect_hash=s2["params_hash"])
+    assert m.hparams.variant == "full"
