@@ -107,3 +107,8 @@ profiles:
       contexts: [table, wall, slot, edge, shelf]
       scales: [[1.0, 1.0, 1.0], [0.75, 0.75, 0.75], [0.5, 1.0, 1.0], [1.0, 0.5, 1.0], [1.0, 1.0, 0.5]]
       grasps_per_cell: 150
+    train:                # sized for 2 cores (timings in the training note)
+      cvae: {batch: 512, epochs: 20, eval_grasps_per_cell: 1, holdout_objects: [036_wood_block, 017_orange]}
+      labels: {per_cell: 6}
+      pretrain: {batch: 32, epochs: 20}
+      score: {batch: 128, epochs: 60}

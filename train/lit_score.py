@@ -23,6 +23,7 @@ class LitScore(L.LightningModule):
         self.net = ScoreNet(EncoderConfig.from_dict(encoder), variant, tuple(hidden))
         self.frozen = VARIANTS[variant][1]
         self.clouds: torch.Tensor | None = None
+        self._features: torch.Tensor | None = None  # frozen encoder: every cloud encoded once
 
     def freeze_encoder(self, state: dict) -> None:
         self.net.encoder.load_state_dict(state)
@@ -30,10 +31,13 @@ class LitScore(L.LightningModule):
             p.requires_grad_(False)
 
     def _logit(self, idx, cond):
+        if self.frozen:  # the clouds are fixed during fitting, so are their encodings
+            if self._features is None:
+                with torch.no_grad():
+                    self._features = torch.cat([self.net.features(c) for c in self.clouds.split(64)])
+            return self.net.logit(self._features[idx], cond)
         u, inv = torch.unique(idx, return_inverse=True)
-        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen):
-            feat = self.net.features(self.clouds[u])
-        return self.net.logit(feat[inv], cond)
+        return self.net.logit(self.net.features(self.clouds[u])[inv], cond)
 
     def training_step(self, batch, _):
         idx, cond, y = batch
