@@ -1,1 +1,2 @@
-"""plan: contact-state graph, MPPI in SAPIEN over ranked contact paths, grasp completion, hand motion."""
+"""Planning stage: scenarios, the contact-state graph, ranked contact paths, MPPI in SAPIEN and
+grasp completion (paper Sections 4.1 and 4.2)."""

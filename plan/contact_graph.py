@@ -1,0 +1,88 @@
+"""The contact-state graph (paper Algorithm 1).
+
+Nodes are ordered pairs of triangles (thumb triangle T1, index triangle T2) of the object's
+30-50-triangle graph mesh, T1 = T2 allowed. Each node is scored by the score function at 5
+fingertip placements (uniform in each triangle) for each of the three contact modes (thumb only,
+index only, both), 15 queries whose mean is the node's score: in context (s_c: the scene's
+environment distance, occluded points removed) and without it (s_n). A node is kept when either
+score is in the top ``top_percent`` of all nodes; the nodes kept for s_c form V_c, the allowed
+first contact states. Edges join kept nodes that share T1 or T2 (one finger keeps its triangle
+while the other may move), and every node has a self-loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from train.cvae import INVALID_TOKEN
+
+PLACEMENTS = 5
+
+
+def sample_in_triangles(tri: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` uniform samples in each of F triangles (F, 3, 3): points (F, n, 3), barycentric (F, n, 3)."""
+    u = rng.random((len(tri), n, 2))
+    flip = u.sum(-1) > 1
+    u[flip] = 1 - u[flip]
+    bary = np.concatenate([1 - u.sum(-1, keepdims=True), u], -1)
+    return np.einsum("fnk,fkd->fnd", bary, tri), bary
+
+
+@dataclass
+class ContactGraph:
+    triangles: np.ndarray  # (F, 3, 3) object frame
+    nodes: np.ndarray  # (V, 2) kept nodes: (thumb triangle, index triangle)
+    s_c: np.ndarray  # (V,) in-context score
+    s_n: np.ndarray  # (V,) context-free score
+    in_vc: np.ndarray  # (V,) bool: allowed as the first contact state
+    adjacency: list[np.ndarray]  # per node, its neighbours (indices into nodes; includes itself)
+    all_s_c: np.ndarray  # (F, F) every node's in-context score (before pruning)
+    all_s_n: np.ndarray  # (F, F)
+
+    @property
+    def n_edges(self) -> int:
+        """Undirected edges, self-loops included."""
+        return int(sum(len(a) for a in self.adjacency) + len(self.nodes)) // 2
+
+
+def node_queries(tri: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Conditions (F, F, 15, 6) of every ordered triangle pair: 5 placements x (thumb only,
+    index only, both), absent fingers as the invalid token."""
+    F = len(tri)
+    pts, _ = sample_in_triangles(tri, PLACEMENTS, rng)  # (F, 5, 3)
+    thumb = np.broadcast_to(pts[:, None], (F, F, PLACEMENTS, 3))
+    index = np.broadcast_to(pts[None, :], (F, F, PLACEMENTS, 3))
+    tok = np.full((F, F, PLACEMENTS, 3), INVALID_TOKEN)
+    modes = [np.concatenate([thumb, tok], -1), np.concatenate([tok, index], -1), np.concatenate([thumb, index], -1)]
+    return np.concatenate(modes, axis=2)
+
+
+def connect(nodes: np.ndarray) -> list[np.ndarray]:
+    """Neighbours of each node: the nodes sharing its thumb or its index triangle (itself included)."""
+    return [np.flatnonzero((nodes[:, 0] == a) | (nodes[:, 1] == b)) for a, b in nodes]
+
+
+def build_graph(tri: np.ndarray, s_c_all: np.ndarray, s_n_all: np.ndarray, top_percent: float) -> ContactGraph:
+    """Prune the node scores (F, F) each and connect what is kept (see the module docstring)."""
+    F = len(tri)
+    q = 100.0 - float(top_percent)
+    keep_c = s_c_all >= np.percentile(s_c_all, q)
+    keep_n = s_n_all >= np.percentile(s_n_all, q)
+    keep = keep_c | keep_n
+    ii, jj = np.nonzero(keep)
+    nodes = np.stack([ii, jj], 1)
+    return ContactGraph(triangles=tri, nodes=nodes, s_c=s_c_all[ii, jj], s_n=s_n_all[ii, jj], in_vc=keep_c[ii, jj],
+                        adjacency=connect(nodes), all_s_c=s_c_all, all_s_n=s_n_all)
+
+
+def score_nodes(score_fn, tri: np.ndarray, cloud_c: np.ndarray, cloud_n: np.ndarray, seed: int
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(s_c, s_n), each (F, F): mean score of each node's 15 queries with and without context."""
+    F = len(tri)
+    q = node_queries(tri, np.random.default_rng(seed)).reshape(-1, 6)
+    feat = score_fn.features(np.stack([cloud_c, cloud_n]))
+    s_c = score_fn.scores(feat[0], q).reshape(F, F, -1).mean(-1)
+    s_n = score_fn.scores(feat[1], q).reshape(F, F, -1).mean(-1)
+    return s_c, s_n
