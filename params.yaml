@@ -84,6 +84,24 @@ train:
     lr: 0.001
     holdout_fraction: 0.2
 
+plan:
+  scenarios: [bookshelf, ruler, keyboard, cardboard, plate, food_container, spice_rack, pencil_box]
+  seeds: [0, 1, 2]
+  score_variant: full
+  top_percent: 10       # keep nodes in the top 10 % of s_c or s_n (Algorithm 1's M)
+  n_stages: 2           # N contact stages per path
+  budget_paths: 10      # paths tried before giving up
+  steps_per_stage: 50   # physics steps per stage at 250 Hz
+  knots: 7              # K control changes per stage per finger
+  completions: 20       # latent samples of the generator (paper: 20)
+  check_restarts: 8
+  diversity: false      # true: keep going after the first success and report every distinct one
+  fingertip: {radius_m: 0.01, mass_kg: 0.03, k_N_per_m: 50.0, damping_N_s_per_m: 2.0, force_cap_N: 20.0}
+  mppi: {samples: 64, iterations: 5, temperature: 5.0, noise_m: 0.03, bary_noise: 0.7, press_m: 0.04,
+         lost_penalty: 0.5}
+  certification: {max_penetration_m: 0.005, max_energy_gain_J: 0.0001, max_final_speed_m_s: 0.05,
+                  max_replay_error_m: 0.000001}
+
 profiles:
   smoke:                # minutes on 2 cores: CI and `make demo`
     assets:
@@ -97,6 +115,11 @@ profiles:
       labels: {per_cell: 8}
       pretrain: {epochs: 30}
       score: {epochs: 60}
+    plan:
+      scenarios: [food_container]
+      seeds: [0]
+      budget_paths: 3
+      mppi: {samples: 16, iterations: 3}
   paper:                # the full reproduction
     assets:
       objects: all

@@ -52,14 +52,16 @@ def clear_of_boxes(points_w: np.ndarray, boxes, clearance: float) -> np.ndarray:
 class PreparedCell:
     """Everything about one cell that the certification steps share."""
 
-    def __init__(self, object_id, context_id, scale, seed, params, manifests_root):
+    def __init__(self, object_id, context_id, scale, seed, params, manifests_root, *, geometry=None):
+        """``geometry``: a ready :class:`~datagen.contexts.ContextGeometry` (a planning scene)
+        used instead of building ``context_id``'s."""
         dg = params.get("datagen", {})
         reg = ObjectRegistry(Path(manifests_root) if manifests_root else None)
         self.manifest = reg.get(object_id)
         self.obj = process_object(self.manifest, scale, ProcessingConfig.from_dict(params.get("processing")),
                                   manifest_path=reg.path(object_id))
         parts = [v for v, _ in self.obj.parts]
-        self.ctx = make_context(context_id, self.obj.vertices, parts)
+        self.ctx = geometry if geometry is not None else make_context(context_id, self.obj.vertices, parts)
         self.T = self.ctx.object_pose
         self.hand = load_hand()
         self.wcfg = WrenchConfig(mu=float(dg.get("mu", 0.5)), f_min_N=float(dg.get("f_min_N", 0.5)))

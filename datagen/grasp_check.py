@@ -81,12 +81,14 @@ def opposition_guesses(hand, contacts_w: np.ndarray, normals_w: np.ndarray, acti
 
 
 def check_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.ndarray | None = None,
-                 restarts: int = 8, seed: int = 0, library=None) -> CheckResult:
+                 restarts: int = 8, seed: int = 0, library=None, closure: str = "all") -> CheckResult:
     """Certify K proposed grasps of ``cell``: fingertips (K, 5, 3) object frame, metres, ordered
     thumb..little; ``active`` (K, 5) bool marks the contacting fingers (default all).
 
     ``library``: a :class:`~datagen.grasp_library.GraspLibrary`; when given, half the IK restarts
-    start from its nearest grasps, the rest from opposition and random palm placements."""
+    start from its nearest grasps, the rest from opposition and random palm placements.
+    ``closure``: ``"all"`` (the contacting fingers together are in wrench closure) or ``"any3"``
+    (some three of them are: the planner's rule, paper 4.2)."""
     tips = np.asarray(fingertips_obj, float)
     K = len(tips)
     active = np.ones((K, 5), bool) if active is None else np.asarray(active, bool)
@@ -109,12 +111,25 @@ def check_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.ndar
                 reason[k] = "spacing"
     # wrench closure of the contacting fingers, grouped by how many there are
     todo = np.flatnonzero(reason == "")
-    for m in np.unique(active[todo].sum(1)):
-        grp = todo[active[todo].sum(1) == m]
-        pc = np.stack([c[k, active[k]] for k in grp])
-        nc = np.stack([n[k, active[k]] for k in grp])
-        w = wrench_closure_batched(pc, nc, cell.wcfg)
-        reason[grp[~w.feasible]] = "wrench"
+    if closure == "all":
+        for m in np.unique(active[todo].sum(1)):
+            grp = todo[active[todo].sum(1) == m]
+            pc = np.stack([c[k, active[k]] for k in grp])
+            nc = np.stack([n[k, active[k]] for k in grp])
+            w = wrench_closure_batched(pc, nc, cell.wcfg)
+            reason[grp[~w.feasible]] = "wrench"
+    elif closure == "any3":
+        from itertools import combinations
+
+        ok = np.zeros(K, bool)
+        for trio in combinations(range(5), 3):
+            t = list(trio)
+            grp = todo[active[todo][:, t].all(1) & ~ok[todo]]
+            if len(grp):
+                ok[grp[wrench_closure_batched(c[grp][:, t], n[grp][:, t], cell.wcfg).feasible]] = True
+        reason[todo[~ok[todo]]] = "wrench"
+    else:
+        raise ValueError(f"closure must be 'all' or 'any3', got {closure!r}")
     todo = np.flatnonzero(reason == "")
     if len(todo):
         tw = cell.to_world(c[todo].reshape(-1, 3)).reshape(-1, 5, 3)

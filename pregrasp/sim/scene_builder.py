@@ -124,6 +124,27 @@ class SimScene:
         self.objects[name] = body
         return body
 
+    def add_sphere(self, radius_m: float, mass_kg: float, pose, name: str, friction_mu: float,
+                   gravity: bool = True):
+        """A dynamic sphere (a fingertip body for the planner), registered like an object so
+        that pack/unpack and the explosion guard cover it."""
+        sapien = _sapien()
+        P = sapien.physx
+        self._check_name(name)
+        body = P.PhysxRigidDynamicComponent()
+        shape = P.PhysxCollisionShapeSphere(float(radius_m), self._material(friction_mu, friction_mu))
+        self._shape_setup(shape)
+        body.attach(shape)
+        body.set_mass(float(mass_kg))
+        i = 0.4 * float(mass_kg) * float(radius_m) ** 2
+        body.set_inertia(np.array([i, i, i], np.float32))
+        body.set_disable_gravity(not gravity)
+        body.set_solver_position_iterations(self.cfg.solver_position_iterations)
+        body.set_solver_velocity_iterations(self.cfg.solver_velocity_iterations)
+        self._add_entity(body, name, sapien_pose(pose, f"sphere '{name}' pose"))
+        self.objects[name] = body
+        return body
+
     def add_hand(self, hand, q0, fix_root: bool = True, root_pose=None, drive=None):
         """The floating hand as an articulation (see :mod:`pregrasp.sim.hand_articulation`),
         joints at ``q0`` ((28,), ``hand.meta.joint_names`` order) and PD targets at ``q0``."""

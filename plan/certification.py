@@ -1,0 +1,74 @@
+"""Physical certification of a simulated trajectory, reported with every plan.
+
+- penetration: the deepest fingertip-object and object-environment contact over all steps;
+- no telekinesis: while no fingertip touches the object, nothing can do work on it, so its
+  mechanical energy (kinetic, linear and rotational, plus potential) must not grow; the largest
+  gain over such steps is reported (a force applied straight to the object shows up here). A
+  momentum balance against the reported contact impulses would be stricter, but PhysX reports
+  normal impulses only (friction from the table is missing: measured, the balance is off by
+  half of m g dt per step while a finger pushes), so it cannot certify anything;
+- at rest: the object's speed at the last step;
+- replay: the stored controls, simulated again from the saved initial state, give the stored
+  object trajectory (bit-identical with canonical packing).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CertificationConfig:
+    max_penetration_m: float = 0.005
+    max_energy_gain_J: float = 1e-4
+    max_final_speed_m_s: float = 0.05
+    max_replay_error_m: float = 1e-6
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "CertificationConfig":
+        return cls(**{k: float(v) for k, v in (d or {}).items() if k in cls.__dataclass_fields__})
+
+
+def energy_gain_untouched(mass_kg: float, inertia_body: np.ndarray, poses: np.ndarray, velocity: np.ndarray,
+                          angular: np.ndarray, touching: np.ndarray, g: float = 9.81) -> float:
+    """Largest one-step growth (J) of the object's mechanical energy over steps in which no
+    fingertip touched it at either end. poses (T, 4, 4), velocity, angular (T, 3) world,
+    touching (T, 2) bool; ``inertia_body`` (3, 3) about the centre of mass, object axes."""
+    R = np.asarray(poses)[:, :3, :3]
+    Iw = R @ np.asarray(inertia_body) @ np.swapaxes(R, 1, 2)
+    w = np.asarray(angular, float)
+    ke = 0.5 * mass_kg * (np.asarray(velocity) ** 2).sum(1) + 0.5 * np.einsum("ti,tij,tj->t", w, Iw, w)
+    pe = mass_kg * g * np.asarray(poses)[:, 2, 3]
+    e = ke + pe
+    free = ~np.asarray(touching).any(1)
+    both = free[1:] & free[:-1]
+    gains = np.diff(e)[both]
+    return float(gains.max(initial=0.0))
+
+
+def certify(record: dict, mass_kg: float, inertia_body: np.ndarray, replay_record: dict | None,
+            cfg: CertificationConfig,
+            dt: float = 1.0 / 250.0, gravity=(0.0, 0.0, -9.81)) -> dict:
+    """Figures and pass/fail flags for one recorded rollout (see the module docstring). The pose's
+    translation stands in for the centre of mass in the potential energy (a constant offset in
+    the object frame only changes it by the rotation, which the tolerance covers for small objects)."""
+    gain = energy_gain_untouched(mass_kg, inertia_body, record["object_pose"], record["object_velocity"],
+                                 record["object_angular_velocity"], record["touching"], float(-gravity[2]))
+    out = {
+        "max_penetration_fingertip_object_m": float(np.max(record["pen_tip"], initial=0.0)),
+        "max_penetration_object_environment_m": float(np.max(record["pen_env"], initial=0.0)),
+        "max_energy_gain_untouched_J": gain,
+        "final_object_speed_m_s": float(np.linalg.norm(record["object_velocity"][-1])),
+    }
+    if replay_record is not None:
+        d = np.abs(np.asarray(replay_record["object_pose"]) - np.asarray(record["object_pose"]))
+        out["replay_max_error_m"] = float(d.max(initial=0.0))
+    out["penetration_ok"] = max(out["max_penetration_fingertip_object_m"],
+                                out["max_penetration_object_environment_m"]) <= cfg.max_penetration_m
+    out["no_telekinesis"] = gain <= cfg.max_energy_gain_J
+    out["at_rest"] = out["final_object_speed_m_s"] <= cfg.max_final_speed_m_s
+    out["replay_ok"] = out.get("replay_max_error_m", np.inf) <= cfg.max_replay_error_m
+    out["certified"] = bool(out["penetration_ok"] and out["no_telekinesis"] and out["at_rest"] and out["replay_ok"])
+    return out

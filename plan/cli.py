@@ -1,0 +1,61 @@
+"""``pregrasp plan --scenario NAME|PATH --seed S --out DIR``: plan one scene."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def load_models(params: dict, train_dir: Path, dataset_dir: Path):
+    from datagen.dataset import load_dataset
+    from datagen.grasp_library import GraspLibrary
+    from plan.planner import Models
+    from plan.score_function import ScoreFunction
+    from train.inference import load_generators, load_score
+
+    ds = load_dataset(dataset_dir)
+    score = load_score(params, train_dir / "score", train_dir / "labels", params["plan"]["score_variant"])
+    cvae = load_generators(params, train_dir / "cvae", ds.params_hash)
+    n = int(params["train"]["cloud_points"])
+    return Models(score=ScoreFunction(score, n, int(params["train"]["seed"])), cvae=cvae,
+                  library=GraspLibrary(ds.contacts, ds.hand_q, ds.object_pose, ds.object_id), cloud_points=n)
+
+
+def _plan(args) -> int:
+    from plan.planner import plan_scene
+    from plan.run_output import write_run
+    from plan.scene import load_scene
+    from pregrasp.params import resolve_params
+
+    params = resolve_params(args.params, args.profile)
+    if args.variant:
+        params["plan"]["score_variant"] = args.variant
+    scene = load_scene(args.scenario, params)  # bad scenario: one-line error before any model loads
+    models = load_models(params, Path(args.models), Path(args.dataset))
+
+    def progress(k, o):
+        print(f"  path {k + 1}/{params['plan']['budget_paths']}: score {o.path_score:.3f}, MPPI cost {o.cost:.3f}, "
+              f"final mode {o.final_mode}, r_suc {o.r_suc:.2f} ({o.wall_s:.1f} s)", flush=True)
+
+    r = plan_scene(scene, models, params, int(args.seed), progress)
+    m = write_run(Path(args.out), r, params)
+    c = m["certification"]
+    print(f"plan {m['scenario']} seed {m['seed']}: success {m['success']}, r_suc {m['r_suc']}, N_path {m['n_path']}, "
+          f"{m['wall_time_s']} s; certified {c.get('certified')} -> {args.out}/metrics.json")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plan", help="plan a pregrasp for one scenario (contact graph, MPPI, grasp completion)")
+    p.add_argument("--scenario", required=True, help="a name in manifests/scenarios or a path to a .yaml")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+    p.add_argument("--params", default="params.yaml")
+    p.add_argument("--profile", default=None)
+    p.add_argument("--models", default="data/train", help="folder with cvae/, labels/, score/")
+    p.add_argument("--dataset", default="data/datagen")
+    p.add_argument("--variant", default=None, help="score function variant (default: plan.score_variant)")
+    p.set_defaults(func=_plan)
+
+
+__all__ = ["register"]

@@ -1,0 +1,119 @@
+"""The inner loop's physical world (paper 4.2): the object among the scene's static boxes, and
+the thumb and index fingertips as small free spheres (sized like Shadow fingertips, no gravity)
+pushed by f = -k (p - p_target) - c v, capped at ``force_cap_N``. Forces reach the object only
+through contacts, with the scene's friction; the object has its real mass and inertia.
+
+A detached finger is parked far from the scene. Every rollout starts from a saved physics state
+(``pack``/``unpack``); with ``canonical`` packing, a replay is bit-identical.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pregrasp.sim.physics_config import PhysicsConfig
+from pregrasp.sim.scene_builder import build_scene
+
+FINGERS = ("thumb", "index")
+PARK = np.array([[0.0, 0.0, 10.0], [1.0, 0.0, 10.0]])
+"""Where detached fingertips wait (world, m): far from any scene."""
+
+
+@dataclass(frozen=True)
+class FingertipConfig:
+    radius_m: float = 0.01
+    mass_kg: float = 0.03
+    k_N_per_m: float = 50.0
+    damping_N_s_per_m: float = 2.0
+    force_cap_N: float = 20.0
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "FingertipConfig":
+        return cls(**{k: float(v) for k, v in (d or {}).items() if k in cls.__dataclass_fields__})
+
+
+def _pose(p) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = p
+    return T
+
+
+class FingertipWorld:
+    def __init__(self, scene, tip: FingertipConfig, physics: PhysicsConfig | None = None):
+        mu = float(scene.manifest.friction_mu)
+        cfg = physics or PhysicsConfig(static_friction=mu, dynamic_friction=mu)
+        self.tip, self.scene_def = tip, scene
+        self.sim = build_scene(cfg, boxes=scene.boxes, ground=False)
+        self.obj_body = self.sim.add_object(scene.obj, scene.object_pose, "object")
+        self.bodies = [self.sim.add_sphere(tip.radius_m, tip.mass_kg, _pose(PARK[i]), f, mu, gravity=False)
+                       for i, f in enumerate(FINGERS)]
+        self.dt = cfg.timestep_s
+        self.initial = self.sim.pack(canonical=True)
+
+    # -- state ---------------------------------------------------------------------------
+    def object_pose(self) -> np.ndarray:
+        return self.sim.object_pose("object")
+
+    def tip_positions(self) -> np.ndarray:
+        """(2, 3) world positions of the thumb and index fingertip centres."""
+        return np.array([np.asarray(b.entity_pose.p, float) for b in self.bodies])
+
+    def place(self, i: int, point_w: np.ndarray, normal_w: np.ndarray) -> None:
+        """Put fingertip ``i`` on the surface point (touching from outside), at rest."""
+        self.sim.set_object_pose(FINGERS[i], _pose(np.asarray(point_w) + self.tip.radius_m * np.asarray(normal_w)))
+        self.sim.set_object_velocity(FINGERS[i])
+
+    def park(self, i: int) -> None:
+        self.sim.set_object_pose(FINGERS[i], _pose(PARK[i]))
+        self.sim.set_object_velocity(FINGERS[i])
+
+    def step(self, targets: np.ndarray, active: np.ndarray) -> np.ndarray:
+        """One physics step with the PD-like push of the active fingertips towards ``targets``
+        (2, 3) world; returns the applied forces (2, 3) N."""
+        t = self.tip
+        forces = np.zeros((2, 3))
+        for i, b in enumerate(self.bodies):
+            if not active[i]:
+                continue
+            p = np.asarray(b.entity_pose.p, float)
+            v = np.asarray(b.linear_velocity, float)
+            f = -t.k_N_per_m * (p - targets[i]) - t.damping_N_s_per_m * v
+            n = np.linalg.norm(f)
+            if n > t.force_cap_N:
+                f *= t.force_cap_N / n
+            b.add_force_torque(f.astype(np.float32), np.zeros(3, np.float32))
+            forces[i] = f
+        self.sim.scene.step()
+        self.sim.steps_taken += 1
+        if self.sim.steps_taken % self.sim.cfg.guard_interval_steps == 0:
+            self.sim.check_state()
+        return forces
+
+
+def contact_summary(world: FingertipWorld) -> dict:
+    """Contacts after the last step: deepest fingertip-object and object-environment
+    penetration (m, >= 0), the impulse the contacts gave the object (3,) N s, and whether each
+    fingertip touches the object. PhysX reports each point's impulse as acting on the pair's
+    first body (checked: a resting object's contacts sum to +m g dt upward)."""
+    obj = world.obj_body
+    tips = {id(b): i for i, b in enumerate(world.bodies)}
+    pen_tip, pen_env = 0.0, 0.0
+    impulse = np.zeros(3)
+    touching = np.zeros(2, bool)
+    for c in world.sim.scene.get_contacts():
+        a, b = c.bodies
+        if a is not obj and b is not obj:
+            continue
+        other = b if a is obj else a
+        sign = 1.0 if a is obj else -1.0
+        for pt in c.points:
+            impulse += sign * np.asarray(pt.impulse, float)
+            depth = max(0.0, -float(pt.separation))
+            if id(other) in tips:
+                pen_tip = max(pen_tip, depth)
+                touching[tips[id(other)]] = True
+            else:
+                pen_env = max(pen_env, depth)
+    return {"pen_tip": pen_tip, "pen_env": pen_env, "impulse": impulse, "touching": touching}

@@ -1,0 +1,98 @@
+"""MPPI (Williams et al. 2017) over one contact path: Gaussian noise on the control knots and on
+the barycentric logits, a categorical distribution over each stage's contact mode, weights
+exp(-temperature (J - J_min)) over the rollouts of an iteration.
+
+Objective (paper Eq. 3, a cost to minimise): minus the mean score over the stages, each scored by
+f_theta at the object pose at the start of the stage (environment distance and occlusion
+recomputed there), plus the score of the final contacts at the final pose (our addition: the
+paper's sum never looks at the state the last stage produces, which is where the grasp is
+completed), plus ``lost_penalty`` per stage in which an active finger lost contact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plan.rollout import MODE_ACTIVE, Controls, PathSimulator, repair_modes
+
+
+@dataclass(frozen=True)
+class MppiConfig:
+    samples: int = 64
+    iterations: int = 5
+    temperature: float = 5.0
+    noise_m: float = 0.03
+    bary_noise: float = 0.7
+    press_m: float = 0.04
+    lost_penalty: float = 0.5
+    mode_learning_rate: float = 0.5
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "MppiConfig":
+        kw = {k: v for k, v in (d or {}).items() if k in cls.__dataclass_fields__}
+        return cls(**{k: (int(v) if k in ("samples", "iterations") else float(v)) for k, v in kw.items()})
+
+
+def _softmax(x: np.ndarray, axis=-1) -> np.ndarray:
+    e = np.exp(x - x.max(axis=axis, keepdims=True))
+    return e / e.sum(axis=axis, keepdims=True)
+
+
+def rollout_costs(rollouts, score_fn, scene, cfg: MppiConfig) -> np.ndarray:
+    """Cost per rollout (see the module docstring); the clouds of every stage start and end of
+    every rollout are encoded in one batch."""
+    obj = scene.obj
+    bp, bh = scene.box_poses, scene.box_half_extents
+    clouds, conds, owner = [], [], []
+    for r_i, r in enumerate(rollouts):
+        for T, c in [*zip(r.stage_poses, r.stage_contacts), (r.final_pose, r.final_contacts)]:
+            clouds.append(score_fn.cloud(obj.points, T, bp, bh))
+            conds.append(c.reshape(6))
+            owner.append(r_i)
+    feat = score_fn.features(np.stack(clouds))
+    s = score_fn.scores(feat, np.stack(conds))
+    owner = np.asarray(owner)
+    mean = np.array([s[owner == i].mean() for i in range(len(rollouts))])
+    lost = np.array([r.lost for r in rollouts], float)
+    return -mean + cfg.lost_penalty * lost
+
+
+def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, rng: np.random.Generator):
+    """MPPI on one path; returns (best controls, best cost, cost history per iteration (I, S))."""
+    N = len(sim.pairs)
+    T0 = scene.object_pose
+    inward = np.stack([[-(T0[:3, :3] @ sim.tri_normals[sim.pairs[i, f]]) for f in (0, 1)] for i in range(N)])
+    mean_knots = np.repeat((cfg.press_m * inward)[:, :, None, :], knots, axis=2)  # (N, 2, K, 3)
+    mean_logits = np.zeros((N, 2, 3))
+    mode_p = np.full((N, 3), 1.0 / 3.0)
+    best, best_cost, history = None, np.inf, []
+    for _ in range(cfg.iterations):
+        S = cfg.samples
+        kn = mean_knots[None] + cfg.noise_m * rng.normal(size=(S, *mean_knots.shape))
+        lg = mean_logits[None] + cfg.bary_noise * rng.normal(size=(S, *mean_logits.shape))
+        modes = np.stack([[rng.choice(3, p=mode_p[i]) for i in range(N)] for _ in range(S)])
+        ctrls, valid = [], []
+        for s_i in range(S):
+            m, ok = repair_modes(modes[s_i], sim.pairs)
+            modes[s_i] = m
+            valid.append(ok)
+            ctrls.append(Controls(modes=m, bary=_softmax(lg[s_i]), knots=kn[s_i]))
+        rolls = [sim.run(c) for c in ctrls]
+        J = rollout_costs(rolls, score_fn, scene, cfg) + np.where(valid, 0.0, 10.0)
+        history.append(J)
+        k = int(np.argmin(J))
+        if J[k] < best_cost:
+            best, best_cost = ctrls[k], float(J[k])
+        w = np.exp(-cfg.temperature * (J - J.min()))
+        w /= w.sum()
+        mean_knots = np.einsum("s,s...->...", w, kn)
+        mean_logits = np.einsum("s,s...->...", w, lg)
+        onehot = np.eye(3)[modes]  # (S, N, 3)
+        mode_p = (1 - cfg.mode_learning_rate) * mode_p + cfg.mode_learning_rate * np.einsum("s,snk->nk", w, onehot)
+        mode_p /= mode_p.sum(1, keepdims=True)
+    return best, best_cost, np.asarray(history)
+
+
+__all__ = ["MODE_ACTIVE", "MppiConfig", "optimize", "rollout_costs"]

@@ -1,0 +1,154 @@
+"""The outer loop (paper Algorithm 2): contact paths tried in Eq. 2 order until one succeeds.
+
+For each path: MPPI in the fingertip world (:mod:`plan.mppi`), the best rollout simulated again
+with recording, then grasp completion: the generator of the final contact mode samples
+``completions`` grasps from the final thumb and/or index contacts, and a sample is feasible when
+some three of its contacting fingers are in wrench closure and the hand reaches it without
+collision in the scene at the final object pose (the datagen check, :mod:`datagen.grasp_check`).
+r_suc = feasible / completions on the first successful path; N_path = paths tried. With
+``diversity`` the loop goes on through the budget and returns every distinct successful path.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from datagen.cell import PreparedCell
+from datagen.contexts import ContextGeometry
+from datagen.grasp_check import check_grasps
+from plan.certification import CertificationConfig, certify
+from plan.contact_graph import build_graph, score_nodes
+from plan.fingertip_world import FingertipConfig, FingertipWorld
+from plan.mppi import MppiConfig, optimize
+from plan.paths import best_paths
+from plan.rollout import MODE_NAMES, PathSimulator
+from train.clouds import object_cloud
+from train.completion import ACTIVE, complete
+
+
+@dataclass
+class Models:
+    """What the planner needs from training: the score function, the three generators, and the
+    dataset's grasps as IK warm starts for the completion check."""
+
+    score: object  # plan.score_function.ScoreFunction
+    cvae: dict  # mode -> LitCvae
+    library: object  # datagen.grasp_library.GraspLibrary
+    cloud_points: int
+
+
+@dataclass
+class PathOutcome:
+    path: tuple
+    nodes: np.ndarray  # (N, 2) triangle pairs
+    path_score: float
+    cost: float
+    r_suc: float
+    final_mode: str | None
+    controls: object = None
+    rollout: object = None
+    completions: np.ndarray | None = None  # (P, 5, 3)
+    feasible: np.ndarray | None = None  # (P,)
+    hand_q: np.ndarray | None = None  # (nq,) of the first feasible completion
+    wall_s: float = 0.0
+
+
+@dataclass
+class PlanResult:
+    scenario: str
+    seed: int
+    success: bool
+    r_suc: float
+    n_path: int
+    outcomes: list[PathOutcome] = field(default_factory=list)
+    graph_stats: dict = field(default_factory=dict)
+    certification: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0
+    timings_s: dict = field(default_factory=dict)
+
+
+def final_mode(active: np.ndarray) -> str | None:
+    if active.all():
+        return "both"
+    if active[0]:
+        return "thumb"
+    if active[1]:
+        return "index"
+    return None
+
+
+def complete_in_scene(scene, models: Models, rollout, n: int, seed: int, params: dict, restarts: int):
+    """(mode, completions (n, 5, 3), feasible (n,), hand_q of the first feasible) at the final pose."""
+    mode = final_mode(rollout.final_active)
+    if mode is None:
+        return None, None, np.zeros(n, bool), None
+    cloud = object_cloud(scene.obj.points, models.cloud_points, 0)
+    c = rollout.final_contacts
+    tips = complete(models.cvae[mode], cloud, c[None, 0], c[None, 1], n, seed)[0]
+    act = np.broadcast_to(ACTIVE[mode], (n, 5))
+    tips = np.where(act[..., None], tips, 0.0)
+    geom = ContextGeometry(context_id=f"scene:{scene.manifest.id}", object_pose=rollout.final_pose,
+                           boxes=scene.boxes)
+    cell = PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom)
+    res = check_grasps(cell, tips, act, restarts=restarts, seed=seed, library=models.library, closure="any3")
+    q = res.hand_q[int(np.argmax(res.feasible))] if res.feasible.any() else None
+    return mode, tips, res.feasible, q
+
+
+def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) -> PlanResult:
+    pc = params["plan"]
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    sf = models.score
+    cloud_c = sf.cloud(scene.obj.points, scene.object_pose, scene.box_poses, scene.box_half_extents)
+    cloud_n = sf.cloud(scene.obj.points, None)
+    s_c, s_n = score_nodes(sf, tri, cloud_c, cloud_n, seed)
+    g = build_graph(tri, s_c, s_n, float(pc["top_percent"]))
+    paths = best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]))
+    t_graph = time.perf_counter() - t0
+    world = FingertipWorld(scene, FingertipConfig.from_dict(pc.get("fingertip")))
+    mcfg = MppiConfig.from_dict(pc.get("mppi"))
+    ccfg = CertificationConfig.from_dict(pc.get("certification"))
+    result = PlanResult(scenario=scene.manifest.id, seed=seed, success=False, r_suc=0.0, n_path=0,
+                        graph_stats={"triangles": len(tri), "nodes_all": len(tri) ** 2, "nodes_kept": len(g.nodes),
+                                     "nodes_vc": int(g.in_vc.sum()), "edges": g.n_edges, "paths_ranked": len(paths)})
+    t_mppi = t_complete = 0.0
+    for k, (score, path) in enumerate(paths):
+        tp = time.perf_counter()
+        pairs = g.nodes[list(path)]
+        sim = PathSimulator(world, tri, pairs, int(pc["steps_per_stage"]))
+        best, cost, _ = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng)
+        roll = sim.run(best, record=True)
+        t1 = time.perf_counter()
+        t_mppi += t1 - tp
+        mode, tips, feas, q = complete_in_scene(scene, models, roll, int(pc["completions"]), seed + k, params,
+                                                int(pc["check_restarts"]))
+        t_complete += time.perf_counter() - t1
+        out = PathOutcome(path=tuple(int(v) for v in path), nodes=pairs, path_score=float(score), cost=cost,
+                          r_suc=float(feas.mean()), final_mode=mode, controls=best, rollout=roll, completions=tips,
+                          feasible=feas, hand_q=q, wall_s=time.perf_counter() - tp)
+        result.outcomes.append(out)
+        if progress:
+            progress(k, out)
+        if out.r_suc > 0 and not result.success:
+            result.success, result.r_suc, result.n_path = True, out.r_suc, k + 1
+            if not pc.get("diversity", False):
+                break
+    if not result.success:
+        result.n_path = len(result.outcomes)
+    chosen = next((o for o in result.outcomes if o.r_suc > 0), result.outcomes[-1] if result.outcomes else None)
+    if chosen is not None:
+        sim = PathSimulator(world, tri, chosen.nodes, int(pc["steps_per_stage"]))
+        replay = sim.run(chosen.controls, record=True)
+        result.certification = certify(chosen.rollout.record, scene.obj.mass_kg, scene.obj.inertia, replay.record,
+                                       ccfg, world.dt)
+    result.wall_time_s = time.perf_counter() - t0
+    result.timings_s = {"graph": round(t_graph, 3), "mppi": round(t_mppi, 3), "completion": round(t_complete, 3)}
+    return result
+
+
+__all__ = ["MODE_NAMES", "Models", "PlanResult", "plan_scene"]

@@ -1,0 +1,171 @@
+"""One candidate trajectory along a contact path, simulated in the fingertip world.
+
+Decision variables of a path of N stages (paper 4.2): per stage the contact mode (thumb only,
+index only, both: the flags b^1, b^2), barycentric coordinates of each finger's contact on its
+triangle of the stage's node, and K control knots per finger: world-frame offsets of the finger's
+target from the contact point it started the stage on (targets are interpolated linearly between
+knots over the stage's steps).
+
+The relocation rule: a finger that was in contact in stage i-1 keeps its contact in stage i (it
+starts where it is; its barycentric variables are ignored), and it may only change triangle if it
+was detached in stage i-1. :func:`repair_modes` enforces this on sampled modes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from plan.fingertip_world import contact_summary
+from train.cvae import INVALID_TOKEN
+
+MODE_ACTIVE = np.array([[True, False], [False, True], [True, True]])
+"""Mode (0 thumb only, 1 index only, 2 both) -> active (thumb, index)."""
+MODE_NAMES = ("thumb", "index", "both")
+LOST_GAP_FRACTION = 0.5
+"""A fingertip whose surface is farther than this fraction of its radius from the object has
+lost contact."""
+
+
+def repair_modes(modes: np.ndarray, tri_pairs: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Modes (N,) made to obey the relocation rule for the path's triangle pairs (N, 2); returns
+    (modes, valid). Walking back from the last stage, a finger whose triangle changes at stage i
+    is detached in stage i-1; if that would leave stage i-1 without a finger, the finger that
+    keeps its triangle takes over."""
+    m = np.array(modes, dtype=np.int64)
+    for i in range(len(m) - 1, 0, -1):
+        moves = tri_pairs[i] != tri_pairs[i - 1]  # (2,) which fingers change triangle
+        act = MODE_ACTIVE[m[i - 1]] & ~moves
+        if not act.any():
+            act = ~moves
+        if not act.any():
+            return m, False
+        m[i - 1] = int(np.flatnonzero((MODE_ACTIVE == act).all(1))[0])
+    return m, valid_modes(m, tri_pairs)
+
+
+def valid_modes(modes: np.ndarray, tri_pairs: np.ndarray) -> bool:
+    """True if no finger changes triangle while it stays in contact from one stage to the next."""
+    for i in range(1, len(modes)):
+        for f in (0, 1):
+            if MODE_ACTIVE[modes[i - 1]][f] and tri_pairs[i, f] != tri_pairs[i - 1, f]:
+                return False
+    return True
+
+
+@dataclass
+class Controls:
+    """Decision variables of one rollout (N stages, K knots)."""
+
+    modes: np.ndarray  # (N,) int
+    bary: np.ndarray  # (N, 2, 3) barycentric, rows sum to 1
+    knots: np.ndarray  # (N, 2, K, 3) world offsets, metres
+
+
+@dataclass
+class Rollout:
+    stage_poses: np.ndarray  # (N, 4, 4) object pose at the start of each stage
+    stage_contacts: np.ndarray  # (N, 2, 3) object frame; invalid token where inactive
+    final_pose: np.ndarray  # (4, 4)
+    final_contacts: np.ndarray  # (2, 3) object frame; token where inactive or lost
+    final_active: np.ndarray  # (2,) bool (in contact at the end)
+    lost: int  # stages in which an active finger ended out of contact
+    record: dict = field(default_factory=dict)  # per-step arrays when recorded
+
+
+class PathSimulator:
+    """Runs :class:`Controls` along one path in a :class:`~plan.fingertip_world.FingertipWorld`."""
+
+    def __init__(self, world, triangles: np.ndarray, tri_pairs: np.ndarray, steps_per_stage: int):
+        self.w, self.tri, self.pairs, self.steps = world, triangles, np.asarray(tri_pairs), int(steps_per_stage)
+        obj = world.scene_def.obj
+        self.pts, self.tree = obj.points, cKDTree(obj.points)
+        e1 = triangles[:, 1] - triangles[:, 0]
+        e2 = triangles[:, 2] - triangles[:, 0]
+        nrm = np.cross(e1, e2)
+        self.tri_normals = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+
+    def _project(self, tip_w: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, float]:
+        """Object-frame contact under a fingertip centre, and the gap (m) between pad and surface."""
+        local = (tip_w - T[:3, 3]) @ T[:3, :3]
+        d, j = self.tree.query(local)
+        return self.pts[j], float(d) - self.w.tip.radius_m
+
+    def run(self, c: Controls, record: bool = False) -> Rollout:
+        w = self.w
+        w.sim.unpack(w.initial)
+        N, K = c.knots.shape[0], c.knots.shape[2]
+        prev_active = np.zeros(2, bool)
+        contacts = np.full((2, 3), INVALID_TOKEN)
+        stage_poses, stage_contacts, lost = [], [], 0
+        keys = ("object_pose", "tips", "targets", "active", "forces", "stage", "object_velocity", "object_angular_velocity", "pen_tip", "pen_env",
+                "impulse", "touching")
+        rec = {k: [] for k in keys} if record else {}
+        for i in range(N):
+            T = w.object_pose()
+            act = MODE_ACTIVE[c.modes[i]]
+            anchors = np.zeros((2, 3))
+            for f in (0, 1):
+                if act[f] and prev_active[f] and contacts[f, 0] != INVALID_TOKEN:
+                    p_obj = contacts[f]  # keeps its contact (relocation rule)
+                elif act[f]:
+                    tri = self.tri[self.pairs[i, f]]
+                    p_obj = c.bary[i, f] @ tri
+                    n_w = T[:3, :3] @ self.tri_normals[self.pairs[i, f]]
+                    w.place(f, T[:3, :3] @ p_obj + T[:3, 3], n_w)
+                else:
+                    w.park(f)
+                    contacts[f] = INVALID_TOKEN
+                    continue
+                contacts[f] = p_obj
+                anchors[f] = T[:3, :3] @ p_obj + T[:3, 3]
+            for f in (0, 1):
+                if not act[f]:
+                    w.park(f)
+            stage_poses.append(T)
+            stage_contacts.append(np.where(act[:, None], contacts, INVALID_TOKEN))
+            s = np.linspace(0.0, K - 1, self.steps)
+            lo = np.minimum(np.floor(s).astype(int), K - 2) if K > 1 else np.zeros(self.steps, int)
+            frac = (s - lo)[:, None] if K > 1 else np.zeros((self.steps, 1))
+            for t in range(self.steps):
+                if K > 1:
+                    off = c.knots[i, :, lo[t]] * (1 - frac[t]) + c.knots[i, :, lo[t] + 1] * frac[t]
+                else:
+                    off = c.knots[i, :, 0]
+                targets = anchors + off
+                forces = w.step(targets, act)
+                if record:
+                    cs = contact_summary(w)
+                    for k in ("pen_tip", "pen_env", "impulse", "touching"):
+                        rec[k].append(cs[k])
+                    rec["object_velocity"].append(np.asarray(w.obj_body.linear_velocity, float))
+                    rec["object_angular_velocity"].append(np.asarray(w.obj_body.angular_velocity, float))
+                    rec["object_pose"].append(w.object_pose())
+                    rec["tips"].append(w.tip_positions())
+                    rec["targets"].append(np.where(act[:, None], targets, np.nan))
+                    rec["active"].append(act.copy())
+                    rec["forces"].append(forces)
+                    rec["stage"].append(i)
+            # where the active fingers are now; one that drifted off has lost contact
+            T_end = w.object_pose()
+            tips = w.tip_positions()
+            for f in (0, 1):
+                if act[f]:
+                    p_obj, gap = self._project(tips[f], T_end)
+                    if gap > LOST_GAP_FRACTION * w.tip.radius_m:
+                        lost += 1
+                        act = act.copy()
+                        act[f] = False
+                        contacts[f] = INVALID_TOKEN
+                    else:
+                        contacts[f] = p_obj
+            prev_active = act
+        final_active = prev_active.copy()
+        final = np.where(final_active[:, None], contacts, INVALID_TOKEN)
+        out = Rollout(stage_poses=np.stack(stage_poses), stage_contacts=np.stack(stage_contacts),
+                      final_pose=w.object_pose(), final_contacts=final, final_active=final_active, lost=lost)
+        if record:
+            out.record = {k: np.asarray(v) for k, v in rec.items()}
+        return out

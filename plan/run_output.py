@@ -1,0 +1,63 @@
+"""What ``pregrasp plan`` writes: ``DIR/metrics.json`` and ``DIR/trajectory.npz``.
+
+trajectory.npz (T steps of the chosen path's recorded rollout, world frame, metres):
+``object_pose`` (T, 4, 4), ``tips`` (T, 2, 3) fingertip centres (thumb, index), ``targets``
+(T, 2, 3) (NaN while detached), ``active`` (T, 2), ``forces`` (T, 2, 3) N, ``stage`` (T,),
+``stage_boundaries`` (N,) first step of each stage, ``path_nodes`` (N, 2) triangle pairs,
+``final_contacts`` (2, 3) object frame (invalid token where detached), ``completions`` (P, 5, 3)
+object frame, ``feasible`` (P,), ``hand_q`` (nq,) of the first feasible completion (NaN if none),
+``controls_*`` the stored controls (modes, barycentric, knots) that replay the trajectory.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from pregrasp.io.atomic_write import write_bytes, write_json
+
+
+def metrics_of(result, params: dict) -> dict:
+    cert = result.certification
+    return {
+        "scenario": result.scenario,
+        "seed": result.seed,
+        "success": bool(result.success),
+        "r_suc": round(float(result.r_suc), 6),
+        "n_path": int(result.n_path),
+        "wall_time_s": round(float(result.wall_time_s), 3),
+        "timings_s": result.timings_s,
+        "graph": result.graph_stats,
+        "certification": cert,
+        "paths": [{"nodes": o.nodes.tolist(), "path_score": round(o.path_score, 6), "mppi_cost": round(o.cost, 6),
+                   "final_mode": o.final_mode, "r_suc": round(o.r_suc, 6), "wall_s": round(o.wall_s, 3)}
+                  for o in result.outcomes],
+        "score_variant": params["plan"]["score_variant"],
+        "profile": params.get("profile"),
+    }
+
+
+def write_run(out: Path, result, params: dict) -> dict:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    m = metrics_of(result, params)
+    chosen = next((o for o in result.outcomes if o.r_suc > 0), result.outcomes[-1] if result.outcomes else None)
+    if chosen is not None:
+        rec = chosen.rollout.record
+        stages = rec["stage"]
+        arrays = {k: rec[k] for k in ("object_pose", "tips", "targets", "active", "forces", "stage")}
+        arrays.update({
+            "stage_boundaries": np.array([int(np.argmax(stages == i)) for i in range(len(chosen.nodes))]),
+            "path_nodes": chosen.nodes, "final_contacts": chosen.rollout.final_contacts,
+            "completions": chosen.completions if chosen.completions is not None else np.zeros((0, 5, 3)),
+            "feasible": chosen.feasible, "hand_q": chosen.hand_q if chosen.hand_q is not None else np.full(28, np.nan),
+            "controls_modes": chosen.controls.modes, "controls_bary": chosen.controls.bary,
+            "controls_knots": chosen.controls.knots,
+        })
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        write_bytes(out / "trajectory.npz", buf.getvalue())
+    write_json(out / "metrics.json", m)
+    return m
