@@ -38,6 +38,7 @@ demo: assets
 	@echo "  grasp dataset:   data/datagen/dataset.json (load with datagen.dataset.load_dataset('data/datagen'))"
 	@echo "  models:          data/train/{cvae,pretrain,score}/*.ckpt (load with train.checkpoint.load_model)"
 	@echo "  model metrics:   data/train/*/metrics.json"
+	@echo "  plans:           data/plan/summary.json, data/plan/<scenario>/seed<S>/{metrics.json,trajectory.npz}"
 
 # Add an object: put manifests/objects/<id>.yaml in place and list <id> under the profile's
 # datagen.objects (or use 'objects: all'). DVC reruns what depends on it; datagen and the score

@@ -106,3 +106,18 @@ stages:
     metrics:
       - data/train/score/metrics.json:
           cache: false
+  plan:
+    cmd: pregrasp plan-stage --params params.yaml --models data/train --dataset data/datagen --out data/plan
+    deps:
+      - data/train/cvae/metrics.json
+      - data/train/score/metrics.json
+      - data/train/labels/labels.json
+      - plan
+      - manifests/scenarios
+    params:
+      - profile
+      - profiles
+      - plan
+    outs:
+      - data/plan:
+          persist: true

@@ -45,7 +45,29 @@ def _plan(args) -> int:
     return 0
 
 
+def _plan_stage(args) -> int:
+    from plan.stage import run_plan_stage
+    from pregrasp.params import resolve_params
+
+    params = resolve_params(args.params, args.profile)
+    s = run_plan_stage(params, Path(args.out), Path(args.models), Path(args.dataset))
+    ok = sum(r["success"] for r in s["runs"])
+    print(f"plan stage: {len(s['runs'])} runs, {ok} successful -> {args.out}/summary.json")
+    for r in s["runs"]:
+        print(f"  {r['scenario']} seed {r['seed']}: success {r['success']}, r_suc {r['r_suc']}, N_path {r['n_path']}, "
+              f"{r['wall_time_s']} s, certified {r['certified']}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
+    """Adds ``plan`` and ``plan-stage``."""
+    q = sub.add_parser("plan-stage", help="the DVC 'plan' stage: every scenario x seed of the profile (resumes)")
+    q.add_argument("--out", required=True)
+    q.add_argument("--params", default="params.yaml")
+    q.add_argument("--profile", default=None)
+    q.add_argument("--models", default="data/train")
+    q.add_argument("--dataset", default="data/datagen")
+    q.set_defaults(func=_plan_stage)
     p = sub.add_parser("plan", help="plan a pregrasp for one scenario (contact graph, MPPI, grasp completion)")
     p.add_argument("--scenario", required=True, help="a name in manifests/scenarios or a path to a .yaml")
     p.add_argument("--seed", type=int, default=0)

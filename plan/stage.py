@@ -1,0 +1,93 @@
+"""The ``plan`` DVC stage: every scenario x seed of ``params['plan']``, fanned out with the
+executor, into ``OUT/<scenario>/seed<S>/`` plus ``OUT/summary.json``. A run whose metrics carry
+the current plan hash is kept (resume after an interruption loses no finished run)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from pregrasp.errors import StageError
+from pregrasp.executor import Failure, make_executor
+from pregrasp.io.atomic_write import write_json
+from pregrasp.io.content_hash import params_hash
+
+_MODELS: dict = {}
+
+
+@dataclass(frozen=True)
+class _Run:
+    scenario: str
+    seed: int
+    params: dict
+    phash: str
+    out: str
+    models: str
+    dataset: str
+
+
+def plan_hash(params: dict, models_dir: Path) -> str:
+    """Hash of the plan settings and of the models' own recorded hashes."""
+    ups = {}
+    for sub in ("cvae", "score"):
+        p = Path(models_dir) / sub / "metrics.json"
+        ups[sub] = json.loads(p.read_text())["params_hash"] if p.is_file() else None
+    plan = {k: v for k, v in params["plan"].items() if k not in ("scenarios", "seeds")}
+    return params_hash({"plan": plan, "models": ups, "datagen_ik": params["datagen"].get("ik")})
+
+
+def _one(run: _Run) -> dict:
+    from plan.cli import load_models
+    from plan.planner import plan_scene
+    from plan.run_output import write_run
+    from plan.scene import load_scene
+
+    key = (run.models, run.dataset)
+    if key not in _MODELS:
+        import torch
+
+        torch.set_num_threads(1)
+        _MODELS.clear()
+        _MODELS[key] = load_models(run.params, Path(run.models), Path(run.dataset))
+    scene = load_scene(run.scenario, run.params)
+    r = plan_scene(scene, _MODELS[key], run.params, run.seed)
+    out = Path(run.out) / run.scenario / f"seed{run.seed}"
+    m = write_run(out, r, run.params)
+    m["plan_hash"] = run.phash
+    write_json(out / "metrics.json", m)
+    return m
+
+
+def run_plan_stage(params: dict, out: Path, models_dir: Path, dataset_dir: Path) -> dict:
+    pc = params["plan"]
+    phash = plan_hash(params, models_dir)
+    out = Path(out)
+    runs, done = [], {}
+    for scn in pc["scenarios"]:
+        for seed in pc["seeds"]:
+            mp = out / scn / f"seed{seed}" / "metrics.json"
+            if mp.is_file():
+                try:
+                    m = json.loads(mp.read_text())
+                    if m.get("plan_hash") == phash:
+                        done[(scn, seed)] = m
+                        continue
+                except (OSError, json.JSONDecodeError):
+                    pass
+            runs.append(_Run(scn, int(seed), params, phash, str(out), str(models_dir), str(dataset_dir)))
+    results = make_executor(params.get("executor")).map(_one, runs, desc="plan runs")
+    failed = {}
+    for r, m in zip(runs, results):
+        if isinstance(m, Failure):
+            failed[f"{r.scenario}/seed{r.seed}"] = m.error
+        else:
+            done[(r.scenario, r.seed)] = m
+    rows = [done[(s, k)] for s in pc["scenarios"] for k in pc["seeds"] if (s, k) in done]
+    summary = {"plan_hash": phash, "runs": [{k: m[k] for k in ("scenario", "seed", "success", "r_suc", "n_path",
+                                                                 "wall_time_s")} | {
+        "certified": m["certification"].get("certified")} for m in rows], "failed": failed}
+    write_json(out / "summary.json", summary)
+    if failed:
+        raise StageError(f"{len(failed)} plan runs failed: " + "; ".join(f"{k}: {e}" for k, e in failed.items()))
+    return summary

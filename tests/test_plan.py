@@ -1,0 +1,184 @@
+"""The planner's parts: graph construction on a known mesh, path ordering, the relocation rule,
+deterministic state restore, and the certification checks on constructed cases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from plan.contact_graph import build_graph, connect, node_queries  # noqa: E402
+from plan.paths import all_paths, best_paths  # noqa: E402
+from plan.rollout import MODE_ACTIVE, Controls, repair_modes, valid_modes  # noqa: E402
+from pregrasp.params import resolve_params  # noqa: E402
+from train.cvae import INVALID_TOKEN  # noqa: E402
+
+PARAMS = resolve_params("params.yaml", "smoke")
+
+
+def _tetra():
+    v = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1]], float)
+    f = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    return v[f]
+
+
+def test_graph_on_a_known_mesh():
+    tri = _tetra()  # 4 triangles -> 16 ordered pairs
+    q = node_queries(tri, np.random.default_rng(0))
+    assert q.shape == (4, 4, 15, 6)
+    assert (q[:, :, :5, 3:] == INVALID_TOKEN).all() and (q[:, :, 5:10, :3] == INVALID_TOKEN).all()
+    assert (np.abs(q[:, :, 10:]) < 1).all()  # both fingers given
+    for i in range(4):  # placements lie in their triangles: thumb in T_i for every j
+        n = np.cross(tri[i, 1] - tri[i, 0], tri[i, 2] - tri[i, 0])
+        assert np.allclose((q[i, :, 10:, :3] - tri[i, 0]) @ n, 0, atol=1e-12)
+    s_c = np.arange(16, dtype=float).reshape(4, 4)  # known scores: keep the top 25 %
+    s_n = s_c.T.copy()
+    g = build_graph(tri, s_c, s_n, 25.0)
+    kept_c = {(i, j) for i in range(4) for j in range(4) if s_c[i, j] >= 12}
+    kept_n = {(i, j) for i in range(4) for j in range(4) if s_n[i, j] >= 12}
+    assert {tuple(n) for n in g.nodes} == kept_c | kept_n
+    assert {tuple(n) for n, c in zip(g.nodes, g.in_vc) if c} == kept_c
+    for a, nb in zip(g.nodes, g.adjacency):  # the edge rule: share T1 or T2, self-loop included
+        for b in g.nodes[nb]:
+            assert a[0] == b[0] or a[1] == b[1]
+        others = [tuple(b) for b in g.nodes if (a[0] == b[0] or a[1] == b[1])]
+        assert sorted(others) == sorted(tuple(b) for b in g.nodes[nb])
+        assert tuple(a) in {tuple(b) for b in g.nodes[nb]}
+
+
+def test_paths_sorted_high_to_low_and_k_best_exact():
+    rng = np.random.default_rng(1)
+    tri = np.repeat(_tetra(), 2, axis=0)
+    F = len(tri)
+    g = build_graph(tri, rng.random((F, F)), rng.random((F, F)), 30.0)
+    for n in (1, 2, 3):
+        every = all_paths(g, n)
+        top = best_paths(g, n, 15)
+        assert [s for s, _ in top] == pytest.approx([s for s, _ in every[:15]])
+        assert all(a[0] >= b[0] for a, b in zip(every, every[1:]))
+        for s, p in top:
+            assert g.in_vc[p[0]]
+            assert s == pytest.approx(g.s_c[p[0]] + sum(g.s_n[v] for v in p[1:]))
+            for u, v in zip(p, p[1:]):
+                assert v in g.adjacency[u]
+
+
+def test_relocation_rule():
+    pairs = np.array([[0, 1], [0, 2], [3, 2]])  # index moves at stage 2, thumb at stage 3
+    m, ok = repair_modes(np.array([2, 2, 2]), pairs)
+    assert ok and valid_modes(m, pairs)
+    assert not MODE_ACTIVE[m[0]][1]  # index detached before it moves
+    assert not MODE_ACTIVE[m[1]][0]  # thumb detached before it moves
+    assert not valid_modes(np.array([2, 2, 2]), pairs)
+    assert valid_modes(np.array([0, 1, 2]), pairs)
+
+
+@pytest.fixture(scope="module")
+def world():
+    from plan.fingertip_world import FingertipConfig, FingertipWorld
+    from plan.scene import load_scene
+
+    scene = load_scene("food_container", PARAMS)
+    return scene, FingertipWorld(scene, FingertipConfig())
+
+
+def _sim(scene, w, pairs):
+    from plan.rollout import PathSimulator
+
+    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    return PathSimulator(w, tri, np.asarray(pairs), 40)
+
+
+def _top_face_pairs(scene):
+    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    side = np.flatnonzero(n[:, 0] > 0.9)
+    other = np.flatnonzero(n[:, 0] < -0.9)
+    return int(side[0]), int(other[0]), tri, n
+
+
+def test_continuing_finger_keeps_its_contact_and_replay_is_exact(world):
+    scene, w = world
+    a, b, tri, n = _top_face_pairs(scene)
+    sim = _sim(scene, w, [[a, b], [a, b]])
+    knots = np.zeros((2, 2, 3, 3))
+    knots[:, 0, :, 0] = -0.02  # thumb pushes -x into the +x face, index +x into the -x face
+    knots[:, 1, :, 0] = 0.02
+    c = Controls(modes=np.array([2, 2]), bary=np.full((2, 2, 3), 1 / 3), knots=knots)
+    r1 = sim.run(c, record=True)
+    r2 = sim.run(c, record=True)
+    assert np.array_equal(r1.record["object_pose"], r2.record["object_pose"])  # restore is exact
+    assert np.array_equal(r1.record["tips"], r2.record["tips"])
+    # stage 2 starts where stage 1 left the fingers (no jump), not at the barycentre again
+    b0 = int(np.argmax(r1.record["stage"] == 1))
+    jump = np.linalg.norm(r1.record["tips"][b0] - r1.record["tips"][b0 - 1], axis=1)
+    assert jump.max() < 0.005
+    assert r1.record["touching"][b0 - 1].all()
+
+
+def test_certification_flags_telekinesis_and_passes_physics(world):
+    from plan.certification import CertificationConfig, certify
+
+    scene, w = world
+    a, b, _, _ = _top_face_pairs(scene)
+    sim = _sim(scene, w, [[a, b], [a, b]])
+    c = Controls(modes=np.array([0, 0]), bary=np.full((2, 2, 3), 1 / 3), knots=np.zeros((2, 2, 3, 3)))
+    honest = sim.run(c, record=True)
+    cert = certify(honest.record, scene.obj.mass_kg, scene.obj.inertia, sim.run(c, record=True).record,
+                   CertificationConfig())
+    assert cert["no_telekinesis"] and cert["replay_ok"] and cert["penetration_ok"]
+    # constructed telekinesis: lift the object by a force on the object itself, no finger touching
+    from plan.fingertip_world import contact_summary
+
+    w.sim.unpack(w.initial)
+    w.park(0), w.park(1)
+    keys = ("object_pose", "object_velocity", "object_angular_velocity", "touching", "pen_tip", "pen_env")
+    rec = {k: [] for k in keys}
+    for _ in range(30):
+        w.obj_body.add_force_torque(np.array([0, 0, 3.0 * scene.obj.mass_kg * 9.81], np.float32),
+                                    np.zeros(3, np.float32))
+        w.step(np.zeros((2, 3)), np.zeros(2, bool))
+        cs = contact_summary(w)
+        rec["object_pose"].append(w.object_pose())
+        rec["object_velocity"].append(np.asarray(w.obj_body.linear_velocity, float))
+        rec["object_angular_velocity"].append(np.asarray(w.obj_body.angular_velocity, float))
+        for k in ("touching", "pen_tip", "pen_env"):
+            rec[k].append(cs[k])
+    rec = {k: np.asarray(v) for k, v in rec.items()}
+    bad = certify(rec, scene.obj.mass_kg, scene.obj.inertia, None, CertificationConfig())
+    assert not bad["no_telekinesis"] and not bad["certified"]
+    assert rec["object_pose"][-1][2, 3] > rec["object_pose"][0][2, 3] + 0.01
+
+
+def test_unknown_scenario_lists_valid_ones():
+    from plan.scene import load_scene
+    from pregrasp.errors import UnknownNameError
+
+    with pytest.raises(UnknownNameError, match="bookshelf"):
+        load_scene("no_such_scene", PARAMS)
+
+
+def test_all_scenarios_load_without_overlap():
+    from plan.scene import load_scene
+    from pregrasp.manifest.scenario_registry import scenario_names
+
+    names = scenario_names()
+    assert len(names) == 8
+    for n in names:
+        s = load_scene(n, PARAMS)
+        v = s.obj.vertices @ s.object_pose[:3, :3].T + s.object_pose[:3, 3]
+        assert v[:, 2].min() == pytest.approx(0.0, abs=1e-6)  # resting on its support
+
+
+def test_object_inside_a_box_is_a_manifest_error(tmp_path):
+    from plan.scene import load_scene
+    from pregrasp.errors import ManifestError
+
+    p = tmp_path / "bad.yaml"
+    p.write_text("id: bad\nobject: food_container\nposition_m: [0, 0, 0]\nrest_on_m: 0.0\nboxes:\n"
+                 "  - {name: table, center_m: [0, 0, -0.05], size_m: [1, 1, 0.1]}\n"
+                 "  - {name: intruder, center_m: [0, 0, 0.05], size_m: [0.1, 0.1, 0.1]}\n")
+    with pytest.raises(ManifestError, match="intruder"):
+        load_scene(p, PARAMS)
