@@ -60,6 +60,7 @@ bench: assets
 	$(BIN)/pregrasp bench wrench
 	$(BIN)/pregrasp bench datagen
 	$(BIN)/pregrasp bench objects
+	$(BIN)/pregrasp bench plan
 
 clean:
 	rm -rf data bench .pytest_cache

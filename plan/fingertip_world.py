@@ -17,6 +17,7 @@ from pregrasp.sim.physics_config import PhysicsConfig
 from pregrasp.sim.scene_builder import build_scene
 
 FINGERS = ("thumb", "index")
+_ZERO3 = np.zeros(3, np.float32)
 PARK = np.array([[0.0, 0.0, 10.0], [1.0, 0.0, 10.0]])
 """Where detached fingertips wait (world, m): far from any scene."""
 
@@ -71,19 +72,27 @@ class FingertipWorld:
 
     def step(self, targets: np.ndarray, active: np.ndarray) -> np.ndarray:
         """One physics step with the PD-like push of the active fingertips towards ``targets``
-        (2, 3) world; returns the applied forces (2, 3) N."""
+        (2, 3) world; returns the applied forces (2, 3) N.
+
+        Written with scalar arithmetic: with two bodies, numpy's per-call overhead on 3-vectors
+        costs more than the PhysX step itself (measured: a bare step takes about 5 us)."""
         t = self.tip
+        k, c, cap = t.k_N_per_m, t.damping_N_s_per_m, t.force_cap_N
         forces = np.zeros((2, 3))
-        for i, b in enumerate(self.bodies):
+        for i in (0, 1):
             if not active[i]:
                 continue
-            p = np.asarray(b.entity_pose.p, float)
-            v = np.asarray(b.linear_velocity, float)
-            f = -t.k_N_per_m * (p - targets[i]) - t.damping_N_s_per_m * v
-            n = np.linalg.norm(f)
-            if n > t.force_cap_N:
-                f *= t.force_cap_N / n
-            b.add_force_torque(f.astype(np.float32), np.zeros(3, np.float32))
+            b = self.bodies[i]
+            px, py, pz = b.entity_pose.p
+            vx, vy, vz = b.linear_velocity
+            tx, ty, tz = targets[i]
+            fx, fy, fz = -k * (px - tx) - c * vx, -k * (py - ty) - c * vy, -k * (pz - tz) - c * vz
+            n = (fx * fx + fy * fy + fz * fz) ** 0.5
+            if n > cap:
+                s = cap / n
+                fx, fy, fz = fx * s, fy * s, fz * s
+            f = np.array([fx, fy, fz], np.float32)
+            b.add_force_torque(f, _ZERO3)
             forces[i] = f
         self.sim.scene.step()
         self.sim.steps_taken += 1

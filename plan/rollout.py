@@ -55,6 +55,17 @@ def valid_modes(modes: np.ndarray, tri_pairs: np.ndarray) -> bool:
     return True
 
 
+def knot_offsets(knots: np.ndarray, steps: int) -> np.ndarray:
+    """Offsets (steps, 2, 3) interpolated linearly through K knots (2, K, 3) over a stage."""
+    K = knots.shape[1]
+    if K == 1:
+        return np.repeat(knots[None, :, 0], steps, axis=0)
+    s = np.linspace(0.0, K - 1, steps)
+    lo = np.minimum(np.floor(s).astype(int), K - 2)
+    frac = (s - lo)[:, None, None]
+    return np.swapaxes(knots[:, lo] * (1 - frac.transpose(1, 0, 2)) + knots[:, lo + 1] * frac.transpose(1, 0, 2), 0, 1)
+
+
 @dataclass
 class Controls:
     """Decision variables of one rollout (N stages, K knots)."""
@@ -126,15 +137,9 @@ class PathSimulator:
                     w.park(f)
             stage_poses.append(T)
             stage_contacts.append(np.where(act[:, None], contacts, INVALID_TOKEN))
-            s = np.linspace(0.0, K - 1, self.steps)
-            lo = np.minimum(np.floor(s).astype(int), K - 2) if K > 1 else np.zeros(self.steps, int)
-            frac = (s - lo)[:, None] if K > 1 else np.zeros((self.steps, 1))
+            all_targets = anchors[None] + knot_offsets(c.knots[i], self.steps)  # (steps, 2, 3)
             for t in range(self.steps):
-                if K > 1:
-                    off = c.knots[i, :, lo[t]] * (1 - frac[t]) + c.knots[i, :, lo[t] + 1] * frac[t]
-                else:
-                    off = c.knots[i, :, 0]
-                targets = anchors + off
+                targets = all_targets[t]
                 forces = w.step(targets, act)
                 if record:
                     cs = contact_summary(w)

@@ -1,0 +1,80 @@
+"""``pregrasp bench plan``: planning wall time per scene, and MPPI rollout throughput as a ratio
+to raw SAPIEN stepping of the same scene in the same run."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def rollout_ratio(scene, params: dict, n_rollouts: int = 20) -> dict:
+    """Physics steps per second inside MPPI rollouts (controls, teleports, projections, restore)
+    against bare ``scene.step()`` calls of the same world with the fingertips on the object."""
+    from plan.fingertip_world import FingertipConfig, FingertipWorld
+    from plan.rollout import Controls, PathSimulator
+
+    pc = params["plan"]
+    world = FingertipWorld(scene, FingertipConfig.from_dict(pc.get("fingertip")))
+    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    steps = int(pc["steps_per_stage"])
+    sim = PathSimulator(world, tri, np.array([[0, 1], [0, 1]]), steps)
+    K = int(pc["knots"])
+    rng = np.random.default_rng(0)
+    ctrls = [Controls(modes=np.array([2, 2]), bary=np.full((2, 2, 3), 1 / 3),
+                      knots=0.03 * rng.normal(size=(2, 2, K, 3))) for _ in range(n_rollouts)]
+    t = time.perf_counter()
+    for c in ctrls:
+        sim.run(c)
+    t_roll = time.perf_counter() - t
+    n_steps = n_rollouts * 2 * steps
+    # the baseline steps the same world in the same contact state: the end of a rollout, both
+    # fingertips on the object (a resting object alone would let PhysX sleep it, unfairly fast)
+    sim.run(ctrls[0])
+    t = time.perf_counter()
+    for _ in range(n_steps):
+        world.sim.scene.step()
+    t_raw = time.perf_counter() - t
+    return {"rollout_steps_per_s": n_steps / t_roll, "raw_steps_per_s": n_steps / t_raw,
+            "ratio": (n_steps / t_roll) / (n_steps / t_raw)}
+
+
+def _bench(args) -> int:
+    from plan.cli import load_models
+    from plan.planner import plan_scene
+    from plan.scene import load_scene
+    from pregrasp.cli.bench import report
+    from pregrasp.params import resolve_params
+
+    params = resolve_params(args.params, args.profile)
+    names = args.scenarios or params["plan"]["scenarios"]
+    models = None if args.rollouts_only else load_models(params, Path(args.models), Path(args.dataset))
+    rows = []
+    for n in names:
+        scene = load_scene(n, params)
+        row = {"scenario": n, **rollout_ratio(scene, params)}
+        if models is not None:
+            r = plan_scene(scene, models, params, 0)
+            row.update({"plan_wall_s": round(r.wall_time_s, 3), "success": r.success, "n_path": r.n_path,
+                        "timings_s": r.timings_s})
+        rows.append(row)
+        print(f"{n:16s} rollout/raw stepping {row['ratio']:.2f} ({row['rollout_steps_per_s']:.0f} vs "
+              f"{row['raw_steps_per_s']:.0f} steps/s)" + (f", plan {row['plan_wall_s']:.1f} s" if models else ""))
+    walls = [r["plan_wall_s"] for r in rows if "plan_wall_s" in r]
+    res = {"scenes": rows, "median_plan_wall_s": float(np.median(walls)) if walls else None,
+           "median_rollout_ratio": float(np.median([r["ratio"] for r in rows])), "profile": params.get("profile")}
+    return report("plan", res, args.out)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plan", help="planning time per scene and MPPI rollout throughput vs raw stepping")
+    p.add_argument("scenarios", nargs="*", default=None)
+    p.add_argument("--rollouts-only", action="store_true", help="skip the planning runs (no models needed)")
+    p.add_argument("--models", default="data/train")
+    p.add_argument("--dataset", default="data/datagen")
+    p.add_argument("--params", default="params.yaml")
+    p.add_argument("--profile", default=None)
+    p.add_argument("--out")
+    p.set_defaults(func=_bench)
