@@ -63,6 +63,7 @@ train:
     holdout_fraction: 0.1               # of the other grasps: the "seen objects" rate
     samples: 20                         # completions per condition (paper: 20)
     eval_grasps_per_cell: 4
+    eval_max_grasps: 60                 # per split, drawn at random from those
     check_restarts: 8                   # IK starts per completion check
   labels:
     per_cell: 12          # labelled (thumb, index) conditions per context cell
@@ -133,5 +134,5 @@ profiles:
     train:                # sized for 2 cores (timings in the training note)
       cvae: {batch: 512, epochs: 20, eval_grasps_per_cell: 1, holdout_objects: [036_wood_block, 017_orange]}
       labels: {per_cell: 6}
-      pretrain: {batch: 32, epochs: 20}
-      score: {batch: 128, epochs: 60}
+      pretrain: {batch: 32, epochs: 20, clouds_per_context: 2}
+      score: {batch: 128, epochs: 40}

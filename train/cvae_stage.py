@@ -45,6 +45,8 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
         for key in sorted(set(ds.cell_key[split.split == which])):
             idx = np.flatnonzero((ds.cell_key == key) & (split.split == which))
             rows.extend(rng.permutation(idx)[: int(cc["eval_grasps_per_cell"])].tolist())
+        cap = int(cc.get("eval_max_grasps", len(rows)))
+        rows = sorted(rng.permutation(rows)[:cap].tolist()) if len(rows) > cap else rows
         by_mode = {}
         for mode in MODES:
             rates, t0 = [], time.perf_counter()
