@@ -66,7 +66,6 @@ def connect(nodes: np.ndarray) -> list[np.ndarray]:
 
 def build_graph(tri: np.ndarray, s_c_all: np.ndarray, s_n_all: np.ndarray, top_percent: float) -> ContactGraph:
     """Prune the node scores (F, F) each and connect what is kept (see the module docstring)."""
-    F = len(tri)
     q = 100.0 - float(top_percent)
     keep_c = s_c_all >= np.percentile(s_c_all, q)
     keep_n = s_n_all >= np.percentile(s_n_all, q)

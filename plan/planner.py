@@ -66,6 +66,7 @@ class PlanResult:
     outcomes: list[PathOutcome] = field(default_factory=list)
     graph_stats: dict = field(default_factory=dict)
     certification: dict = field(default_factory=dict)
+    lift: dict | None = None  # grasp-and-lift of the first feasible completion (plan.grasp_lift)
     wall_time_s: float = 0.0
     timings_s: dict = field(default_factory=dict)
 
@@ -146,6 +147,12 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         replay = sim.run(chosen.controls, record=True)
         result.certification = certify(chosen.rollout.record, scene.obj.mass_kg, scene.obj.inertia, replay.record,
                                        ccfg, world.dt)
+        if chosen.hand_q is not None and pc.get("lift", True):
+            from plan.grasp_lift import LiftConfig, lift_test
+            from pregrasp.hand.hand_model import load_hand
+
+            result.lift = lift_test(load_hand(), scene.obj, chosen.rollout.final_pose, scene.boxes, chosen.hand_q,
+                                    float(scene.manifest.friction_mu), LiftConfig.from_dict(pc.get("lift_test")))
     result.wall_time_s = time.perf_counter() - t0
     result.timings_s = {"graph": round(t_graph, 3), "mppi": round(t_mppi, 3), "completion": round(t_complete, 3)}
     return result

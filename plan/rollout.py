@@ -107,12 +107,12 @@ class PathSimulator:
     def run(self, c: Controls, record: bool = False) -> Rollout:
         w = self.w
         w.sim.unpack(w.initial)
-        N, K = c.knots.shape[0], c.knots.shape[2]
+        N = c.knots.shape[0]
         prev_active = np.zeros(2, bool)
         contacts = np.full((2, 3), INVALID_TOKEN)
         stage_poses, stage_contacts, lost = [], [], 0
-        keys = ("object_pose", "tips", "targets", "active", "forces", "stage", "object_velocity", "object_angular_velocity", "pen_tip", "pen_env",
-                "impulse", "touching")
+        keys = ("object_pose", "tips", "targets", "active", "forces", "stage", "object_velocity",
+                "object_angular_velocity", "pen_tip", "pen_env", "impulse", "touching")
         rec = {k: [] for k in keys} if record else {}
         for i in range(N):
             T = w.object_pose()

@@ -31,6 +31,7 @@ def metrics_of(result, params: dict) -> dict:
         "timings_s": result.timings_s,
         "graph": result.graph_stats,
         "certification": cert,
+        "lift": result.lift,
         "paths": [{"nodes": o.nodes.tolist(), "path_score": round(o.path_score, 6), "mppi_cost": round(o.cost, 6),
                    "final_mode": o.final_mode, "r_suc": round(o.r_suc, 6), "wall_s": round(o.wall_s, 3)}
                   for o in result.outcomes],

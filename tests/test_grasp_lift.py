@@ -3,7 +3,6 @@ same hand with its fingers driven open does not."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from pregrasp.params import resolve_params

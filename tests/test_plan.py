@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("torch")
 
-from plan.contact_graph import build_graph, connect, node_queries  # noqa: E402
+from plan.contact_graph import build_graph, node_queries  # noqa: E402
 from plan.paths import all_paths, best_paths  # noqa: E402
 from plan.rollout import MODE_ACTIVE, Controls, repair_modes, valid_modes  # noqa: E402
 from pregrasp.params import resolve_params  # noqa: E402
