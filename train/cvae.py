@@ -79,11 +79,15 @@ class GraspCVAE(nn.Module):
         return self.decoder(torch.cat([feat, c, z], -1)) * POSITION_SCALE_M, mu, logvar
 
     def loss(self, recon, target, mu, logvar) -> tuple[torch.Tensor, dict]:
-        """tip_weight x mean squared fingertip error (in units of POSITION_SCALE_M) + kl_weight x
-        KL(q || N(0, I)). ``tip_mse`` in the parts is in square metres."""
+        """tip_weight x squared fingertip error (square metres, summed over the 9 coordinates)
+        + kl_weight x KL(q || N(0, I)), the public implementation's weights in its units.
+
+        Measured: with the error in units of POSITION_SCALE_M instead (100 x larger), the KL
+        term is too weak, the posterior drifts from the prior, and completions sampled from the
+        prior land 5 cm from the grasps (0.8 % feasible) although the reconstruction error is 6 mm."""
         tip = ((recon - target) ** 2).sum(-1).mean()
         kl = (-0.5 * (1 + logvar - mu ** 2 - logvar.exp()).sum(-1)).mean()
-        loss = self.cfg.tip_weight * tip / POSITION_SCALE_M ** 2 + self.cfg.kl_weight * kl
+        loss = self.cfg.tip_weight * tip + self.cfg.kl_weight * kl
         return loss, {"tip_mse": tip.detach(), "kl": kl.detach()}
 
     @torch.no_grad()

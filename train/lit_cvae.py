@@ -31,6 +31,7 @@ class LitCvae(L.LightningModule):
         self.log(f"{stage}_loss", loss, prog_bar=True, on_epoch=True, on_step=False, batch_size=len(tips))
         self.log(f"{stage}_tip_rmse_mm", 1e3 * torch.sqrt(parts["tip_mse"] / 3), on_epoch=True, on_step=False,
                  batch_size=len(tips))
+        self.log(f"{stage}_kl", parts["kl"], on_epoch=True, on_step=False, batch_size=len(tips))
         return loss
 
     def training_step(self, batch, _):
