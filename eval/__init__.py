@@ -1,1 +1,1 @@
-"""eval: per-scenario metrics, MCAP logs, and the paper's tables as reports."""
+"""Evaluation: per-scenario metrics aggregated over runs, and the paper's tables beside ours."""

@@ -1,0 +1,33 @@
+"""Aggregation of planning runs on hand-made runs: mean, std, NA, and the main table."""
+
+from __future__ import annotations
+
+import pytest
+
+from eval.aggregate import aggregate, fmt
+from eval.main_table import main_table
+
+
+def _run(success, r_suc, n_path, wall=10.0, certified=True):
+    return {"scenario": "plate", "success": success, "r_suc": r_suc, "n_path": n_path, "wall_time_s": wall,
+            "certification": {"certified": certified, "max_penetration_fingertip_object_m": 0.001,
+                              "max_penetration_object_environment_m": 0.002}}
+
+
+def test_mean_std_over_successful_runs():
+    a = aggregate([_run(True, 0.8, 1), _run(True, 0.6, 3), _run(False, 0.0, 10, certified=False)])
+    assert a["runs"] == 3 and a["successes"] == 2 and a["certified"] == 2
+    assert a["r_suc"][0] == pytest.approx(0.7) and a["r_suc"][1] == pytest.approx(0.141421, abs=1e-5)
+    assert a["n_path"] == pytest.approx((2.0, 1.414214), abs=1e-5)
+    assert a["max_penetration_m"] == pytest.approx(0.002)
+    assert fmt(a["r_suc"]) == "0.700 (0.141)"
+
+
+def test_all_failed_is_na():
+    a = aggregate([_run(False, 0.0, 10), _run(False, 0.0, 10)])
+    assert a["r_suc"] is None and fmt(a["r_suc"]) == "NA" and fmt(a["n_path"]) == "NA"
+
+
+def test_main_table_has_paper_numbers():
+    md = main_table({"plate": [_run(True, 0.8, 1)]})
+    assert "| plate | 1 | 1 | 0.800 (0.000) | 0.800 (0.050) |" in md
