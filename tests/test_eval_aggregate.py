@@ -31,3 +31,30 @@ def test_all_failed_is_na():
 def test_main_table_has_paper_numbers():
     md = main_table({"plate": [_run(True, 0.8, 1)]})
     assert "| plate | 1 | 1 | 0.800 (0.000) | 0.800 (0.050) |" in md
+
+
+def test_mcap_round_trip(tmp_path):
+    pytest.importorskip("mcap")
+    import numpy as np
+
+    from eval.mcap_log import read_metrics, read_tables, write_experiment
+
+    runs = [_run(True, 0.8, 1) | {"seed": 0}, _run(False, 0.0, 10) | {"seed": 1}]
+    T = np.tile(np.eye(4), (5, 1, 1))
+    T[:, 2, 3] = np.linspace(0, 0.1, 5)
+    traj = {"object_pose": T, "tips": np.zeros((5, 2, 3))}
+    p = write_experiment(tmp_path / "main.mcap", runs, {"main": main_table({"plate": runs})}, [traj, None])
+    assert read_metrics(p) == json_round(runs)
+    assert "plate" in read_tables(p)["main"]
+    from mcap.reader import make_reader
+
+    with open(p, "rb") as f:
+        topics = {c.topic: s.name for s, c, _ in make_reader(f).iter_messages()}
+    assert topics["/plate/seed0/object"] == "foxglove.FrameTransforms"
+    assert topics["/plate/seed0/fingertips"] == "foxglove.SceneUpdate"
+
+
+def json_round(x):
+    import json
+
+    return json.loads(json.dumps(x))

@@ -1,0 +1,125 @@
+"""One MCAP file per experiment: per-run metrics (JSON schema), the tables, and every run's
+trajectory with Foxglove schema names, so the file opens in Foxglove.
+
+Topics (all JSON-encoded):
+
+- ``/metrics``: one message per run, the run's ``metrics.json`` (schema ``pregrasp.RunMetrics``);
+- ``/tables``: one message per table, ``{"name", "markdown"}`` (schema ``pregrasp.Table``);
+- ``/<scenario>/seed<S>/object``: ``foxglove.FrameTransforms``, world -> object per step;
+- ``/<scenario>/seed<S>/fingertips``: ``foxglove.SceneUpdate``, thumb and index as spheres.
+
+Log times are simulation times (step x dt) plus one hour per run, so runs do not overlap.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from pregrasp.errors import MissingExtraError, StageError
+from pregrasp.io.atomic_write import atomic_path
+
+RUN_OFFSET_NS = 3600 * 10**9
+_OBJ = {"type": "object"}
+SCHEMAS = {
+    "pregrasp.RunMetrics": {"type": "object", "properties": {"scenario": {"type": "string"},
+                                                            "seed": {"type": "integer"},
+                                                            "success": {"type": "boolean"},
+                                                            "r_suc": {"type": "number"},
+                                                            "n_path": {"type": "integer"}}},
+    "pregrasp.Table": {"type": "object", "properties": {"name": {"type": "string"}, "markdown": {"type": "string"}}},
+    "foxglove.FrameTransforms": {"type": "object", "properties": {"transforms": {"type": "array", "items": _OBJ}}},
+    "foxglove.SceneUpdate": {"type": "object", "properties": {"deletions": {"type": "array"},
+                                                             "entities": {"type": "array", "items": _OBJ}}},
+}
+
+
+def _mcap():
+    try:
+        from mcap.reader import make_reader
+        from mcap.writer import Writer
+    except ImportError:
+        raise MissingExtraError("mcap", "io") from None
+    return Writer, make_reader
+
+
+def _time(ns: int) -> dict:
+    return {"sec": int(ns // 10**9), "nsec": int(ns % 10**9)}
+
+
+def _pose(T: np.ndarray) -> tuple[dict, dict]:
+    x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
+    p = T[:3, 3]
+    return ({"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
+            {"x": float(x), "y": float(y), "z": float(z), "w": float(w)})
+
+
+def write_experiment(path: str | Path, runs: list[dict], tables: dict[str, str],
+                     trajectories: list[dict | None] | None = None, dt: float = 1.0 / 250.0) -> Path:
+    """Write the MCAP atomically. ``trajectories[i]``: the arrays of run i's ``trajectory.npz``
+    (``object_pose`` (T, 4, 4), ``tips`` (T, 2, 3)), or None."""
+    Writer, _ = _mcap()
+    path = Path(path)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="pregrasp")
+        sid = {n: w.register_schema(name=n, encoding="jsonschema", data=json.dumps(s).encode())
+               for n, s in SCHEMAS.items()}
+        ch_m = w.register_channel(topic="/metrics", message_encoding="json", schema_id=sid["pregrasp.RunMetrics"])
+        ch_t = w.register_channel(topic="/tables", message_encoding="json", schema_id=sid["pregrasp.Table"])
+        for i, m in enumerate(runs):
+            w.add_message(channel_id=ch_m, log_time=i * RUN_OFFSET_NS, publish_time=i * RUN_OFFSET_NS,
+                          data=json.dumps(m, sort_keys=True).encode())
+        for name, md in tables.items():
+            w.add_message(channel_id=ch_t, log_time=0, publish_time=0,
+                          data=json.dumps({"name": name, "markdown": md}).encode())
+        for i, (m, tr) in enumerate(zip(runs, trajectories or [])):
+            if tr is None:
+                continue
+            base = f"/{m['scenario']}/seed{m['seed']}"
+            ch_o = w.register_channel(topic=f"{base}/object", message_encoding="json",
+                                      schema_id=sid["foxglove.FrameTransforms"])
+            ch_f = w.register_channel(topic=f"{base}/fingertips", message_encoding="json",
+                                      schema_id=sid["foxglove.SceneUpdate"])
+            for k, (T, tips) in enumerate(zip(tr["object_pose"], tr["tips"])):
+                t = i * RUN_OFFSET_NS + int(round(k * dt * 1e9))
+                p, q = _pose(np.asarray(T))
+                msg = {"transforms": [{"timestamp": _time(t), "parent_frame_id": "world", "child_frame_id": "object",
+                                       "translation": p, "rotation": q}]}
+                w.add_message(channel_id=ch_o, log_time=t, publish_time=t, data=json.dumps(msg).encode())
+                spheres = [{"pose": {"position": {"x": float(a), "y": float(b), "z": float(c)},
+                                     "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                            "size": {"x": 0.02, "y": 0.02, "z": 0.02},
+                            "color": {"r": 1.0 - j, "g": 0.3, "b": float(j), "a": 1.0}}
+                           for j, (a, b, c) in enumerate(np.asarray(tips)) if np.isfinite([a, b, c]).all()]
+                ent = {"timestamp": _time(t), "frame_id": "world", "id": "fingertips", "lifetime": _time(0),
+                       "frame_locked": False, "metadata": [], "arrows": [], "cubes": [], "spheres": spheres,
+                       "cylinders": [], "lines": [], "triangles": [], "texts": [], "models": []}
+                w.add_message(channel_id=ch_f, log_time=t, publish_time=t,
+                              data=json.dumps({"deletions": [], "entities": [ent]}).encode())
+        w.finish()
+    return path
+
+
+def read_metrics(path: str | Path) -> list[dict]:
+    """The per-run metrics of an experiment MCAP, in the order they were written."""
+    _, make_reader = _mcap()
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            return [json.loads(msg.data) for _, _, msg in make_reader(f).iter_messages(topics=["/metrics"])]
+    except FileNotFoundError:
+        raise StageError("MCAP file not found", path=path) from None
+
+
+def read_tables(path: str | Path) -> dict[str, str]:
+    _, make_reader = _mcap()
+    with open(path, "rb") as f:
+        out = {}
+        for _, _, msg in make_reader(f).iter_messages(topics=["/tables"]):
+            d = json.loads(msg.data)
+            out[d["name"]] = d["markdown"]
+        return out
