@@ -121,3 +121,11 @@ stages:
     outs:
       - data/plan:
           persist: true
+  report:
+    cmd: pregrasp eval report --runs data/plan --out data/report
+    deps:
+      - data/plan
+      - eval
+    outs:
+      - data/report/report.md
+      - data/report/main.mcap
