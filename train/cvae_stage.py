@@ -15,6 +15,7 @@ from torch.utils.data import DataLoader, TensorDataset
 from tqdm import tqdm
 
 from datagen.dataset import load_dataset
+from datagen.grasp_check import check_grasps
 from datagen.grasp_library import GraspLibrary
 from pregrasp.errors import StageError
 from pregrasp.io.atomic_write import write_json
@@ -35,7 +36,9 @@ def _loader(split, mask, batch: int, shuffle: bool, seed: int) -> DataLoader | N
 
 
 def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int, manifests_root=None) -> dict:
-    """Feasible fraction of ``cc['samples']`` completions per held-out grasp, per mode and split."""
+    """Feasible fraction of ``cc['samples']`` completions per held-out grasp, per mode and split,
+    and the fraction of the held-out grasps themselves that pass the same check (with the same IK
+    warm starts from the training grasps): what a perfect generator would score."""
     train = split.split == "train"
     library = GraspLibrary(ds.contacts[train], ds.hand_q[train], ds.object_pose[train], ds.object_id[train])
     rng = np.random.default_rng(seed)
@@ -60,7 +63,12 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
                              "checks_per_s": round(len(rates) * int(cc["samples"]) / max(time.perf_counter() - t0,
                                                                                          1e-9), 2)}
         ok = [m["rate"] for m in by_mode.values() if m["rate"] is not None]
-        out[which] = {"by_mode": by_mode, "mean": round(float(np.mean(ok)), 4) if ok else None}
+        # the ceiling the check itself puts on these rates: the held-out grasps as they are
+        recall = [bool(check_grasps(dataset_cell(ds.manifest, ds.cell_key[i], params, manifests_root),
+                                    ds.contacts[i:i + 1], restarts=int(cc["check_restarts"]), seed=seed + i,
+                                    library=library).feasible[0]) for i in rows]
+        out[which] = {"by_mode": by_mode, "mean": round(float(np.mean(ok)), 4) if ok else None,
+                      "check_recall_on_dataset_grasps": round(float(np.mean(recall)), 4) if recall else None}
     return out
 
 
