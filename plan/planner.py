@@ -111,7 +111,8 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
     g = build_graph(tri, s_c, s_n, float(pc["top_percent"]))
     paths = best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]))
     t_graph = time.perf_counter() - t0
-    world = FingertipWorld(scene, FingertipConfig.from_dict(pc.get("fingertip")))
+    tip_cfg = FingertipConfig.from_dict(pc.get("fingertip"))
+    world = FingertipWorld(scene, tip_cfg)
     mcfg = MppiConfig.from_dict(pc.get("mppi"))
     ccfg = CertificationConfig.from_dict(pc.get("certification"))
     result = PlanResult(scenario=scene.manifest.id, seed=seed, success=False, r_suc=0.0, n_path=0,
@@ -123,7 +124,11 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         pairs = g.nodes[list(path)]
         sim = PathSimulator(world, tri, pairs, int(pc["steps_per_stage"]))
         best, cost, _ = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng)
-        roll = sim.run(best, record=True)
+        # recorded in a freshly built world: PhysX keeps caches that pack/unpack does not restore
+        # (measured: the same controls replayed in a world that ran other rollouts drift by up to
+        # 7 cm), so the stored trajectory must not depend on which rollouts came before it
+        roll = PathSimulator(FingertipWorld(scene, tip_cfg), tri, pairs, int(pc["steps_per_stage"])).run(
+            best, record=True)
         t1 = time.perf_counter()
         t_mppi += t1 - tp
         mode, tips, feas, q = complete_in_scene(scene, models, roll, int(pc["completions"]), seed + k, params,
@@ -143,8 +148,8 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         result.n_path = len(result.outcomes)
     chosen = next((o for o in result.outcomes if o.r_suc > 0), result.outcomes[-1] if result.outcomes else None)
     if chosen is not None:
-        sim = PathSimulator(world, tri, chosen.nodes, int(pc["steps_per_stage"]))
-        replay = sim.run(chosen.controls, record=True)
+        fresh = FingertipWorld(scene, tip_cfg)  # the replay, too, in a world of its own
+        replay = PathSimulator(fresh, tri, chosen.nodes, int(pc["steps_per_stage"])).run(chosen.controls, record=True)
         result.certification = certify(chosen.rollout.record, scene.obj.mass_kg, scene.obj.inertia, replay.record,
                                        ccfg, world.dt)
         if chosen.hand_q is not None and pc.get("lift", True):

@@ -182,3 +182,21 @@ def test_object_inside_a_box_is_a_manifest_error(tmp_path):
                  "  - {name: intruder, center_m: [0, 0, 0.05], size_m: [0.1, 0.1, 0.1]}\n")
     with pytest.raises(ManifestError, match="intruder"):
         load_scene(p, PARAMS)
+
+
+def test_replay_in_fresh_worlds_is_exact_after_other_rollouts(world):
+    """A world that ran other rollouts may drift (PhysX caches survive unpack); two freshly built
+    worlds replay the same controls bit for bit, which is what the planner stores and checks."""
+    from plan.fingertip_world import FingertipConfig, FingertipWorld
+
+    scene, w = world
+    a, b, _, _ = _top_face_pairs(scene)
+    rng = np.random.default_rng(3)
+    ctrl = Controls(modes=np.array([2, 2]), bary=np.full((2, 2, 3), 1 / 3), knots=0.03 * rng.normal(size=(2, 2, 3, 3)))
+    for _ in range(5):  # dirty the shared world
+        _sim(scene, w, [[a, b], [a, b]]).run(Controls(modes=np.array([2, 0]), bary=ctrl.bary,
+                                                      knots=0.05 * rng.normal(size=(2, 2, 3, 3))))
+    runs = [_sim(scene, FingertipWorld(scene, FingertipConfig()), [[a, b], [a, b]]).run(ctrl, record=True)
+            for _ in range(2)]
+    assert np.array_equal(runs[0].record["object_pose"], runs[1].record["object_pose"])
+    assert np.array_equal(runs[0].record["tips"], runs[1].record["tips"])
