@@ -48,7 +48,8 @@ class FingertipWorld:
         self.tip, self.scene_def = tip, scene
         self.sim = build_scene(cfg, boxes=scene.boxes, ground=False)
         self.obj_body = self.sim.add_object(scene.obj, scene.object_pose, "object")
-        self.bodies = [self.sim.add_sphere(tip.radius_m, tip.mass_kg, _pose(PARK[i]), f, mu, gravity=False)
+        self.bodies = [self.sim.add_sphere(tip.radius_m, tip.mass_kg, _pose(PARK[i]), f, mu, gravity=False,
+                                       lock_rotation=True)
                        for i, f in enumerate(FINGERS)]
         self.dt = cfg.timestep_s
         self.initial = self.sim.pack(canonical=True)

@@ -125,9 +125,11 @@ class SimScene:
         return body
 
     def add_sphere(self, radius_m: float, mass_kg: float, pose, name: str, friction_mu: float,
-                   gravity: bool = True):
+                   gravity: bool = True, lock_rotation: bool = False):
         """A dynamic sphere (a fingertip body for the planner), registered like an object so
-        that pack/unpack and the explosion guard cover it."""
+        that pack/unpack and the explosion guard cover it. ``lock_rotation``: it translates only
+        (a fingertip pad does not roll; a free 1 cm sphere spun up to 3,000 rad/s on contact
+        friction and tripped the guard)."""
         sapien = _sapien()
         P = sapien.physx
         self._check_name(name)
@@ -139,6 +141,8 @@ class SimScene:
         i = 0.4 * float(mass_kg) * float(radius_m) ** 2
         body.set_inertia(np.array([i, i, i], np.float32))
         body.set_disable_gravity(not gravity)
+        if lock_rotation:
+            body.set_locked_motion_axes([False, False, False, True, True, True])
         body.set_solver_position_iterations(self.cfg.solver_position_iterations)
         body.set_solver_velocity_iterations(self.cfg.solver_velocity_iterations)
         self._add_entity(body, name, sapien_pose(pose, f"sphere '{name}' pose"))
