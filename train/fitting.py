@@ -4,6 +4,7 @@ epoch, and checkpoints written atomically."""
 
 from __future__ import annotations
 
+import logging
 import os
 import warnings
 from pathlib import Path
@@ -27,6 +28,9 @@ class EpochSummary(L.Callback):
 def make_trainer(name: str, max_epochs: int, accelerator: str = "cpu", progress: bool = True) -> L.Trainer:
     warnings.filterwarnings("ignore", ".*does not have many workers.*")
     warnings.filterwarnings("ignore", ".*LeafSpec.*")
+    # Lightning's info lines (device banner, logger tips, "max_epochs reached") on every fit
+    # bury the one summary line per epoch that EpochSummary prints
+    logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
     return L.Trainer(max_epochs=max_epochs, accelerator=accelerator, devices=1, deterministic=True, logger=False,
                      enable_checkpointing=False, enable_model_summary=False, num_sanity_val_steps=0,
                      enable_progress_bar=progress, callbacks=[EpochSummary(name)])
