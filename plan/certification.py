@@ -49,8 +49,7 @@ def energy_gain_untouched(mass_kg: float, inertia_body: np.ndarray, poses: np.nd
 
 
 def certify(record: dict, mass_kg: float, inertia_body: np.ndarray, replay_record: dict | None,
-            cfg: CertificationConfig,
-            dt: float = 1.0 / 250.0, gravity=(0.0, 0.0, -9.81)) -> dict:
+            cfg: CertificationConfig, gravity=(0.0, 0.0, -9.81)) -> dict:
     """Figures and pass/fail flags for one recorded rollout (see the module docstring). The pose's
     translation stands in for the centre of mass in the potential energy (a constant offset in
     the object frame only changes it by the rotation, which the tolerance covers for small objects)."""

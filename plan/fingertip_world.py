@@ -104,26 +104,21 @@ class FingertipWorld:
 
 def contact_summary(world: FingertipWorld) -> dict:
     """Contacts after the last step: deepest fingertip-object and object-environment
-    penetration (m, >= 0), the impulse the contacts gave the object (3,) N s, and whether each
-    fingertip touches the object. PhysX reports each point's impulse as acting on the pair's
-    first body (checked: a resting object's contacts sum to +m g dt upward)."""
+    penetration (m, >= 0), and whether each fingertip touches the object."""
     obj = world.obj_body
     tips = {id(b): i for i, b in enumerate(world.bodies)}
     pen_tip, pen_env = 0.0, 0.0
-    impulse = np.zeros(3)
     touching = np.zeros(2, bool)
     for c in world.sim.scene.get_contacts():
         a, b = c.bodies
         if a is not obj and b is not obj:
             continue
         other = b if a is obj else a
-        sign = 1.0 if a is obj else -1.0
         for pt in c.points:
-            impulse += sign * np.asarray(pt.impulse, float)
             depth = max(0.0, -float(pt.separation))
             if id(other) in tips:
                 pen_tip = max(pen_tip, depth)
                 touching[tips[id(other)]] = True
             else:
                 pen_env = max(pen_env, depth)
-    return {"pen_tip": pen_tip, "pen_env": pen_env, "impulse": impulse, "touching": touching}
+    return {"pen_tip": pen_tip, "pen_env": pen_env, "touching": touching}

@@ -151,7 +151,7 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         fresh = FingertipWorld(scene, tip_cfg)  # the replay, too, in a world of its own
         replay = PathSimulator(fresh, tri, chosen.nodes, int(pc["steps_per_stage"])).run(chosen.controls, record=True)
         result.certification = certify(chosen.rollout.record, scene.obj.mass_kg, scene.obj.inertia, replay.record,
-                                       ccfg, world.dt)
+                                       ccfg)
         if chosen.hand_q is not None and pc.get("lift", True):
             from plan.grasp_lift import LiftConfig, lift_test
             from pregrasp.hand.hand_model import load_hand

@@ -112,7 +112,7 @@ class PathSimulator:
         contacts = np.full((2, 3), INVALID_TOKEN)
         stage_poses, stage_contacts, lost = [], [], 0
         keys = ("object_pose", "tips", "targets", "active", "forces", "stage", "object_velocity",
-                "object_angular_velocity", "pen_tip", "pen_env", "impulse", "touching")
+                "object_angular_velocity", "pen_tip", "pen_env", "touching")
         rec = {k: [] for k in keys} if record else {}
         for i in range(N):
             T = w.object_pose()
@@ -132,9 +132,6 @@ class PathSimulator:
                     continue
                 contacts[f] = p_obj
                 anchors[f] = T[:3, :3] @ p_obj + T[:3, 3]
-            for f in (0, 1):
-                if not act[f]:
-                    w.park(f)
             stage_poses.append(T)
             stage_contacts.append(np.where(act[:, None], contacts, INVALID_TOKEN))
             all_targets = anchors[None] + knot_offsets(c.knots[i], self.steps)  # (steps, 2, 3)
@@ -143,7 +140,7 @@ class PathSimulator:
                 forces = w.step(targets, act)
                 if record:
                     cs = contact_summary(w)
-                    for k in ("pen_tip", "pen_env", "impulse", "touching"):
+                    for k in ("pen_tip", "pen_env", "touching"):
                         rec[k].append(cs[k])
                     rec["object_velocity"].append(np.asarray(w.obj_body.linear_velocity, float))
                     rec["object_angular_velocity"].append(np.asarray(w.obj_body.angular_velocity, float))

@@ -42,6 +42,13 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
     train = split.split == "train"
     library = GraspLibrary(ds.contacts[train], ds.hand_q[train], ds.object_pose[train], ds.object_id[train])
     rng = np.random.default_rng(seed)
+    cells: dict = {}  # a rebuilt cell (surface samples, tree, scene) serves every mode and the recall
+
+    def cell_of(key):
+        if key not in cells:
+            cells[key] = dataset_cell(ds.manifest, key, params, manifests_root)
+        return cells[key]
+
     out: dict = {}
     for which in ("seen", "unseen"):
         rows = []
@@ -54,7 +61,7 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
         for mode in MODES:
             rates, t0 = [], time.perf_counter()
             for i in tqdm(rows, desc=f"completions {which}/{mode}", leave=False):
-                cell = dataset_cell(ds.manifest, ds.cell_key[i], params, manifests_root)
+                cell = cell_of(ds.cell_key[i])
                 cloud = split.clouds[split.cloud_idx[i]]
                 f = feasible_completions(models[mode], cell, cloud, split.tips[i, :1], split.tips[i, 1:2],
                                          int(cc["samples"]), seed + i, library, int(cc["check_restarts"]))
@@ -64,9 +71,8 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
                                                                                          1e-9), 2)}
         ok = [m["rate"] for m in by_mode.values() if m["rate"] is not None]
         # the ceiling the check itself puts on these rates: the held-out grasps as they are
-        recall = [bool(check_grasps(dataset_cell(ds.manifest, ds.cell_key[i], params, manifests_root),
-                                    ds.contacts[i:i + 1], restarts=int(cc["check_restarts"]), seed=seed + i,
-                                    library=library).feasible[0]) for i in rows]
+        recall = [bool(check_grasps(cell_of(ds.cell_key[i]), ds.contacts[i:i + 1], restarts=int(cc["check_restarts"]),
+                                    seed=seed + i, library=library).feasible[0]) for i in rows]
         out[which] = {"by_mode": by_mode, "mean": round(float(np.mean(ok)), 4) if ok else None,
                       "check_recall_on_dataset_grasps": round(float(np.mean(recall)), 4) if recall else None}
     return out
