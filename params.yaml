@@ -102,6 +102,14 @@ plan:
          lost_penalty: 0.5}
   certification: {max_penetration_m: 0.005, max_energy_gain_J: 0.0001, max_final_speed_m_s: 0.05,
                   max_replay_error_m: 0.000001}
+  motion:               # hand motion synthesis (paper 4.4), plan/motion_config.py
+    enabled: true
+    order: reverse      # reverse (paper) | forward (the Figure 7 comparison)
+    frame_stride: 5     # animation frame every 5 physics steps, plus the keyframes
+    attempts: 6         # IK starts per frame before a tolerance is loosened
+    iterations: 80
+    prior_weight: 0.05  # pull of in-between frames towards the keyframe interpolation
+    clearance_m: 0.01   # fingers not in contact are pushed this far out of the object
 
 profiles:
   smoke:                # minutes on 2 cores: CI and `make demo`

@@ -30,6 +30,11 @@ def _plan(args) -> int:
     params = resolve_params(args.params, args.profile)
     if args.variant:
         params["plan"]["score_variant"] = args.variant
+    motion = params["plan"].setdefault("motion", {})
+    if args.no_motion:
+        motion["enabled"] = False
+    if args.motion_order:
+        motion["order"] = args.motion_order
     scene = load_scene(args.scenario, params)  # bad scenario: one-line error before any model loads
     models = load_models(params, Path(args.models), Path(args.dataset))
 
@@ -42,6 +47,11 @@ def _plan(args) -> int:
     c = m["certification"]
     print(f"plan {m['scenario']} seed {m['seed']}: success {m['success']}, r_suc {m['r_suc']}, N_path {m['n_path']}, "
           f"{m['wall_time_s']} s; certified {c.get('certified')} -> {args.out}/metrics.json")
+    mo = m.get("motion")
+    if mo:
+        print(f"  hand motion ({mo['order']}): {mo['frames']} frames, "
+              f"max tip error {mo['max_tip_error_m'] * 1e3:.1f} mm, loosened {mo['loosened_frames']}, "
+              f"failed {mo['failed_frames']}, {mo['wall_s']} s")
     return 0
 
 
@@ -77,6 +87,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--models", default="data/train", help="folder with cvae/, labels/, score/")
     p.add_argument("--dataset", default="data/datagen")
     p.add_argument("--variant", default=None, help="score function variant (default: plan.score_variant)")
+    p.add_argument("--no-motion", action="store_true", help="skip hand motion synthesis (plan.motion.enabled)")
+    p.add_argument("--motion-order", choices=("reverse", "forward"), default=None,
+                   help="keyframe solving order of the motion synthesis (default: plan.motion.order)")
     p.set_defaults(func=_plan)
 
 

@@ -67,6 +67,7 @@ class PlanResult:
     graph_stats: dict = field(default_factory=dict)
     certification: dict = field(default_factory=dict)
     lift: dict | None = None  # grasp-and-lift of the first feasible completion (plan.grasp_lift)
+    motion: object = None  # plan.motion.MotionResult of the chosen path, when motion synthesis ran
     wall_time_s: float = 0.0
     timings_s: dict = field(default_factory=dict)
 
@@ -97,6 +98,25 @@ def complete_in_scene(scene, models: Models, rollout, n: int, seed: int, params:
     res = check_grasps(cell, tips, act, restarts=restarts, seed=seed, library=models.library, closure="any3")
     q = res.hand_q[int(np.argmax(res.feasible))] if res.feasible.any() else None
     return mode, tips, res.feasible, q
+
+
+def hand_motion(scene, chosen: PathOutcome | None, pc: dict, tip_radius_m: float):
+    """The whole hand along the chosen path (:mod:`plan.motion`), or None when motion synthesis is
+    switched off (``plan.motion.enabled``) or the path ended with no finger on the object. The last
+    frame's grasp is the first certified completion, else the first completion (uncertified)."""
+    from plan.motion_config import MotionConfig
+
+    cfg = MotionConfig.from_dict(pc.get("motion"))
+    if not cfg.enabled or chosen is None or chosen.final_mode is None or chosen.completions is None:
+        return None
+    from plan.motion import synthesize_motion
+    from pregrasp.hand.hand_model import load_hand
+
+    k = int(np.argmax(chosen.feasible)) if chosen.feasible.any() else 0
+    rec = chosen.rollout.record
+    starts = np.array([int(np.argmax(rec["stage"] == i)) for i in range(len(chosen.nodes))])
+    return synthesize_motion(load_hand(), scene.obj, scene.boxes, rec, starts, chosen.completions[k],
+                             ACTIVE[chosen.final_mode], chosen.hand_q, tip_radius_m, cfg)
 
 
 def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) -> PlanResult:
@@ -158,8 +178,12 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
 
             result.lift = lift_test(load_hand(), scene.obj, chosen.rollout.final_pose, scene.boxes, chosen.hand_q,
                                     float(scene.manifest.friction_mu), LiftConfig.from_dict(pc.get("lift_test")))
+    t_motion = time.perf_counter()
+    result.motion = hand_motion(scene, chosen, pc, tip_cfg.radius_m)
+    t_motion = time.perf_counter() - t_motion
     result.wall_time_s = time.perf_counter() - t0
-    result.timings_s = {"graph": round(t_graph, 3), "mppi": round(t_mppi, 3), "completion": round(t_complete, 3)}
+    result.timings_s = {"graph": round(t_graph, 3), "mppi": round(t_mppi, 3), "completion": round(t_complete, 3),
+                        "motion": round(t_motion, 3)}
     return result
 
 

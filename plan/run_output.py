@@ -7,6 +7,13 @@ trajectory.npz (T steps of the chosen path's recorded rollout, world frame, metr
 ``final_contacts`` (2, 3) object frame (invalid token where detached), ``completions`` (P, 5, 3)
 object frame, ``feasible`` (P,), ``hand_q`` (nq,) of the first feasible completion (NaN if none),
 ``controls_*`` the stored controls (modes, barycentric, knots) that replay the trajectory.
+
+motion.npz (when motion synthesis ran, :mod:`plan.motion`; F animation frames): ``hand_frames``
+(F,) physics step of each frame (index into trajectory.npz's per-step arrays), ``hand_q`` (F, nq)
+in the hand URDF's joint order, ``tolerance_level`` (F,) accepted rung of the loosening ladder
+(``len(ladder)`` = no rung met), ``keyframe`` (F,), ``contacting`` (F, 5), ``tip_targets`` (F, 5, 3),
+``tip_error`` (F, 5) m, ``penetration_object`` / ``penetration_env`` (F,) m, ``self_collision`` (F,),
+``keyframe_order`` (K,) frame indices in solve order, ``keyframe_init`` (K, nq) their initial guesses.
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ def metrics_of(result, params: dict) -> dict:
         "graph": result.graph_stats,
         "certification": cert,
         "lift": result.lift,
+        "motion": result.motion.measures if result.motion is not None else None,
         "paths": [{"nodes": o.nodes.tolist(), "path_score": round(o.path_score, 6), "mppi_cost": round(o.cost, 6),
                    "final_mode": o.final_mode, "r_suc": round(o.r_suc, 6), "wall_s": round(o.wall_s, 3)}
                   for o in result.outcomes],
@@ -60,5 +68,9 @@ def write_run(out: Path, result, params: dict) -> dict:
         buf = io.BytesIO()
         np.savez(buf, **arrays)
         write_bytes(out / "trajectory.npz", buf.getvalue())
+    if result.motion is not None:
+        buf = io.BytesIO()
+        np.savez(buf, **result.motion.arrays())
+        write_bytes(out / "motion.npz", buf.getvalue())
     write_json(out / "metrics.json", m)
     return m

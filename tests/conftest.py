@@ -24,3 +24,18 @@ def hand():
 @pytest.fixture
 def rng():
     return np.random.default_rng(0)
+
+
+@pytest.fixture(scope="session")
+def foam_brick_grasps(hand):
+    """(cell, batch): six certified grasps of the foam brick lying on the table (smoke params)."""
+    from datagen.cell import PreparedCell
+    from datagen.generation import generate_cell
+    from datagen.stage import cell_seed
+    from pregrasp.params import resolve_params
+
+    params = resolve_params("params.yaml", "smoke")
+    seed = cell_seed(0, "061_foam_brick__table__s1.000-1.000-1.000")
+    b = generate_cell("061_foam_brick", "table", (1.0, 1.0, 1.0), 6, 1500, seed, params)
+    assert len(b) >= 3
+    return PreparedCell("061_foam_brick", "table", (1.0, 1.0, 1.0), seed, params, None), b

@@ -33,6 +33,18 @@ def euler_rxyz(R: np.ndarray) -> np.ndarray:
     return np.stack([a, b, c], axis=-1)
 
 
+def rxyz_matrix(angles: np.ndarray) -> np.ndarray:
+    """Rotations (..., 3, 3) R = Rx(a) Ry(b) Rz(c) from wrist angles (..., 3); inverse of :func:`euler_rxyz`."""
+    a = np.asarray(angles, float)
+    ca, sa = np.cos(a[..., 0]), np.sin(a[..., 0])
+    cb, sb = np.cos(a[..., 1]), np.sin(a[..., 1])
+    cc, sc = np.cos(a[..., 2]), np.sin(a[..., 2])
+    return np.stack([
+        np.stack([cb * cc, -cb * sc, sb], -1),
+        np.stack([sa * sb * cc + ca * sc, -sa * sb * sc + ca * cc, -sa * cb], -1),
+        np.stack([-ca * sb * cc + sa * sc, ca * sb * sc + sa * cc, ca * cb], -1)], -2)
+
+
 def palm_pose_to_wrist_q(position: np.ndarray, R: np.ndarray) -> np.ndarray:
     """The six wrist joints (..., 6) placing the palm frame at ``position`` with rotation ``R``."""
     return np.concatenate([position, euler_rxyz(R)], axis=-1)
@@ -74,12 +86,15 @@ def initial_guesses(hand, contacts: np.ndarray, normals: np.ndarray, n: int, rng
 
 
 def solve_ik(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarray, cfg: IKConfig = IKConfig(),
-             active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+             active: np.ndarray | None = None, prior: np.ndarray | None = None,
+             prior_weight: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Batched fingertip IK.
 
     targets, inward: (N, 5, 3) world-frame contact points and inward unit normals; q0: (N, nq).
     ``active`` (N, 5) bool: fingers that must reach their target (default all); an inactive
     finger's residual rows are zero, so only the damping moves its joints.
+    ``prior`` (N, nq) with ``prior_weight`` w > 0 adds the residual sqrt(w) (prior - q) (units of
+    the joints: rad, m), which keeps a frame of an animation near its neighbours' interpolation.
     Returns q (N, nq), tip errors (N, 5) metres, pad angles (N, 5) degrees (0 for inactive fingers).
     """
     wt = None if active is None else np.repeat(np.asarray(active, float), 3, axis=1)  # (N, 15)
@@ -108,7 +123,11 @@ def solve_ik(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarray, cfg:
             r = r * m
         JT = np.swapaxes(J, 1, 2)
         H = JT @ J + (cfg.damping ** 2) * eye
-        dq = np.linalg.solve(H, (JT @ r[..., None]))[..., 0]
+        g = (JT @ r[..., None])[..., 0]
+        if prior is not None and prior_weight > 0:
+            H = H + prior_weight * eye
+            g = g + prior_weight * (prior[act] - qa)
+        dq = np.linalg.solve(H, g[..., None])[..., 0]
         scale = np.maximum(1.0, np.abs(dq).max(axis=1, keepdims=True) / cfg.max_step_rad)
         q[act] = np.clip(qa + dq / scale, lo, hi)
         if it % 10 == 9:
