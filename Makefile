@@ -39,7 +39,7 @@ demo: assets
 	@echo "  models:          data/train/{cvae,pretrain,score}/*.ckpt (load with train.checkpoint.load_model)"
 	@echo "  model metrics:   data/train/*/metrics.json"
 	@echo "  plans:           data/plan/summary.json, data/plan/<scenario>/seed<S>/{metrics.json,trajectory.npz}"
-	@echo "  report:          data/report/report.md (main table beside the paper's), data/report/main.mcap"
+	@echo "  report:          data/report/report.md and report.html (main table beside the paper's, plots), data/report/main.mcap"
 
 # Add an object: put manifests/objects/<id>.yaml in place and list <id> under the profile's
 # datagen.objects (or use 'objects: all'). DVC reruns what depends on it; datagen and the score

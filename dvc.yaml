@@ -128,4 +128,8 @@ stages:
       - eval
     outs:
       - data/report/report.md
+      - data/report/report.html
+      - data/report/r_suc.png
+      - data/report/n_path.png
+      - data/report/runtime.png
       - data/report/main.mcap

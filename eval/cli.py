@@ -1,4 +1,5 @@
-"""``pregrasp eval table --runs DIR``: the main table (paper Table 1) from plan runs."""
+"""``pregrasp eval table|report``: the main table (paper Table 1) from plan runs, and
+``pregrasp view RUN_DIR``: a Rerun recording of one run."""
 
 from __future__ import annotations
 
@@ -31,9 +32,12 @@ def _report(args) -> int:
     from eval.aggregate import load_runs
     from eval.main_table import main_table
     from eval.mcap_log import write_experiment
+    from eval.plots import main_plots, pyplot
+    from eval.report_html import write_html
     from pregrasp.errors import StageError
     from pregrasp.io.atomic_write import write_text
 
+    pyplot()  # a missing 'report' extra fails here, before any work
     runs_dir, out = Path(args.runs), Path(args.out)
     by_scene = load_runs(runs_dir)
     if not by_scene:
@@ -46,28 +50,51 @@ def _report(args) -> int:
         trajs.append(dict(np.load(p)) if p.is_file() else None)
     out.mkdir(parents=True, exist_ok=True)
     write_experiment(out / "main.mcap", runs, {"main": md}, trajs)
+    pngs = [p.name for p in main_plots(by_scene, out)]
     wall = sum(m["wall_time_s"] for m in runs)
-    head = (f"# Main table (paper Table 1)\n\nRuns: {len(runs)}; planning wall time {wall:.1f} s in all; "
+    line = (f"Runs: {len(runs)}; planning wall time {wall:.1f} s in all; "
             f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, Python {platform.python_version()}; "
-            f"profile: {runs[0].get('profile')}.\n\n")
-    write_text(out / "report.md", head + md)
+            f"profile: {runs[0].get('profile')}.")
+    figs = "\n".join(f"![{Path(p).stem}]({p})" for p in pngs)
+    head = f"# Main table (paper Table 1)\n\n{line}\n\n"
+    write_text(out / "report.md", head + md + "\n" + figs + "\n")
+    write_html(out, "Evaluation report", [{"title": "Main table (paper Table 1)", "markdown": line + "\n\n" + md,
+                                           "images": pngs}])
     write_text(out / "summary.json", json.dumps({"runs": len(runs), "wall_s": wall}, indent=2) + "\n")
     print(head + md)
-    print(f"-> {out}/report.md, {out}/main.mcap")
+    print(f"-> {out}/report.md, {out}/report.html, {out}/main.mcap, " + ", ".join(f"{out}/{p}" for p in pngs))
+    return 0
+
+
+def _view(args) -> int:
+    from eval.rerun_log import write_run_recording
+
+    dest = write_run_recording(Path(args.run_dir), save=None if args.spawn else args.save, spawn=args.spawn,
+                               params_path=args.params, scenario=args.scenario)
+    print(f"-> {dest}" if dest is not None else "spawned the Rerun viewer")
     return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Adds ``eval`` (``table``, ``report``) and ``view``."""
     p = sub.add_parser("eval", help="tables from planning runs")
     s = p.add_subparsers(dest="eval_command", required=True)
     q = s.add_parser("table", help="the main table (paper Table 1) beside the paper's numbers")
     q.add_argument("--runs", default="data/plan")
     q.add_argument("--out", default=None, help="also write the Markdown here")
     q.set_defaults(func=_table)
-    q = s.add_parser("report", help="the main table as report.md plus main.mcap (metrics, tables, trajectories)")
+    q = s.add_parser("report", help="the main table as report.md, report.html and PNG plots, plus main.mcap "
+                                    "(metrics, tables, trajectories)")
     q.add_argument("--runs", default="data/plan")
     q.add_argument("--out", default="data/report")
     q.set_defaults(func=_report)
+    v = sub.add_parser("view", help="a Rerun recording of one plan run (scene, object, fingertips, contacts, stages)")
+    v.add_argument("run_dir", help="a plan run folder with metrics.json and trajectory.npz")
+    v.add_argument("--save", default=None, help="where to write the .rrd (default: RUN_DIR/run.rrd)")
+    v.add_argument("--spawn", action="store_true", help="open the Rerun viewer instead of writing a file")
+    v.add_argument("--params", default="params.yaml", help="params file for object processing")
+    v.add_argument("--scenario", default=None, help="scenario name or .yaml (default: the run's metrics.json)")
+    v.set_defaults(func=_view)
 
 
 __all__ = ["register"]
