@@ -62,14 +62,15 @@ def grouped_bars_figure(groups: Sequence[str], series: dict[str, Sequence[Value]
     n = max(len(series), 1)
     width = 0.8 / n
     x = np.arange(len(groups))
-    tops = [m + (s or 0.0) for vals in series.values() for m, s in map(_split, vals) if m is not None]
+    tops = [m + (s or 0.0) for vals in series.values() for m, s in map(_split, vals)
+            if m is not None and np.isfinite(m)]
     lo, hi = ylim if ylim is not None else (0.0, max(tops, default=1.0) * 1.15 or 1.0)
     fig, ax = plt.subplots(figsize=(max(7.5, 0.9 * len(groups) * max(n, 2) / 2 + 2.0), 4.2))
     for k, (name, vals) in enumerate(series.items()):
         c = COLORS[k % len(COLORS)]
         xs = x - 0.4 + width * (k + 0.5)
         ms = [_split(v) for v in vals]
-        ok = [i for i, (m, _) in enumerate(ms) if m is not None]
+        ok = [i for i, (m, _) in enumerate(ms) if m is not None and np.isfinite(m)]
         na = [i for i, (m, _) in enumerate(ms) if m is None]
         if ok:
             ax.bar(xs[ok], [ms[i][0] for i in ok], width * 0.92, color=c, label=name)
@@ -121,13 +122,13 @@ def main_plots(runs_by_scene: dict[str, list[dict]], out_dir: str | Path) -> lis
     labels = [f"{s}\n{agg[s]['successes']}/{agg[s]['runs']} ok" for s in scenes]
     paper = [TABLE1.get(s) for s in scenes]
     r = grouped_bars(out_dir / "r_suc.png", labels,
-                     {"ours": [agg[s]["r_suc"] for s in scenes], "paper": [p[0] if p else None for p in paper]},
+                     {"ours": [agg[s]["r_suc"] for s in scenes], "paper": [p[0] if p else np.nan for p in paper]},
                      title="r_suc per scene (mean, std over runs; ours over successful runs)",
                      ylabel="r_suc", ylim=(0.0, 1.1))
     n_top = max([m + sd for s in scenes for m, sd in [agg[s]["n_path"] or (0, 0)]]
                 + [p[1][0] + p[1][1] for p in paper if p] + [1.0])
     n = grouped_bars(out_dir / "n_path.png", labels,
-                     {"ours": [agg[s]["n_path"] for s in scenes], "paper": [p[1] if p else None for p in paper]},
+                     {"ours": [agg[s]["n_path"] for s in scenes], "paper": [p[1] if p else np.nan for p in paper]},
                      title="N_path per scene (paths tried up to the first success)", ylabel="N_path",
                      ylim=(0.0, n_top * 1.15))
     t = grouped_bars(out_dir / "runtime.png", scenes, {"ours": [agg[s]["wall_time_s"] for s in scenes]},

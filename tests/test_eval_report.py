@@ -157,6 +157,9 @@ def test_plots_cope_with_na(tmp_path):
     assert len(hatched) == 3 and all(0 < b.get_height() < 0.1 for b in hatched)  # a stub, not a value
     assert sorted(round(b.get_height(), 6) for b in solid) == [0.4, 0.5, 0.9]
     pyplot().close(fig)
+    fig = grouped_bars_figure(["in paper", "not in paper"], {"paper": [0.3, float("nan")]}, title="t", ylabel="y")
+    assert not fig.axes[0].texts and len(fig.axes[0].patches) == 1  # a cell the reference lacks: nothing
+    pyplot().close(fig)
     p = grouped_bars(tmp_path / "na.png", ["a", "b", "c"], {"ours": [None, (0.5, 0.1), None], "paper": [0.4, None, 0.9],
                                                              "all_na": [None, None, None]}, title="t", ylabel="y")
     assert _png_size(p.read_bytes())[0] > 400
