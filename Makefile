@@ -5,10 +5,11 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: help install assets demo retrain test test-slow bench clean
+.PHONY: help install assets demo tables retrain test test-slow bench clean
 
 help:
 	@echo "make demo       small end-to-end pipeline run (smoke profile)"
+	@echo "make tables     the paper's experiments (Tables 1-3, IK order, baseline) with the paper profile"
 	@echo "make retrain    after adding manifests/objects/<id>.yaml: new shards and labels, retrained models"
 	@echo "make test       the test suite (default markers: not slow)"
 	@echo "make test-slow  the slow tests too"
@@ -40,6 +41,19 @@ demo: assets
 	@echo "  model metrics:   data/train/*/metrics.json"
 	@echo "  plans:           data/plan/summary.json, data/plan/<scenario>/seed<S>/{metrics.json,trajectory.npz}"
 	@echo "  report:          data/report/report.md (main table beside the paper's), data/report/main.mcap"
+	@echo "  experiments:     data/tables/report.md (smoke: the ablation on food_container), data/tables/<name>.mcap"
+
+# The paper profile's experiments (params.yaml eval.experiments: main, scale, ablation, ik_order,
+# baseline; 3 seeds, 10 paths), resumable: an interrupted run loses no finished plan run. MODELS and
+# DATASET must be paper-profile outputs (the defaults are data/, which `make demo` fills with the
+# smoke profile's); one row: pregrasp eval run --experiment scale --row 0.5x1x1 ...
+MODELS          ?= data/train
+DATASET         ?= data/datagen
+EXPERIMENTS_OUT ?= data/experiments-paper
+tables: assets
+	$(BIN)/pregrasp eval run --params params.yaml --profile paper --models $(MODELS) --dataset $(DATASET) \
+		--out $(EXPERIMENTS_OUT)
+	$(BIN)/pregrasp eval tables --experiments-dir $(EXPERIMENTS_OUT) --out $(EXPERIMENTS_OUT)/report
 
 # Add an object: put manifests/objects/<id>.yaml in place and list <id> under the profile's
 # datagen.objects (or use 'objects: all'). DVC reruns what depends on it; datagen and the score

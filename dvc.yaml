@@ -129,3 +129,26 @@ stages:
     outs:
       - data/report/report.md
       - data/report/main.mcap
+  experiments:
+    # the profile's eval.experiments (smoke: the ablation on food_container, one seed), resumable,
+    # then every experiment's table beside the paper's
+    cmd:
+      - pregrasp eval run --params params.yaml --models data/train --dataset data/datagen --out data/experiments
+      - pregrasp eval tables --experiments-dir data/experiments --out data/tables
+    deps:
+      - data/train/cvae/metrics.json
+      - data/train/score/metrics.json
+      - data/train/labels/labels.json
+      - plan
+      - eval
+      - manifests/scenarios
+      - manifests/experiments
+    params:
+      - profile
+      - profiles
+      - plan
+      - eval
+    outs:
+      - data/experiments:
+          persist: true
+      - data/tables

@@ -103,6 +103,12 @@ plan:
   certification: {max_penetration_m: 0.005, max_energy_gain_J: 0.0001, max_final_speed_m_s: 0.05,
                   max_replay_error_m: 0.000001}
 
+eval:                   # experiments: manifests/experiments/<name>.yaml, one paper table each
+  experiments: [main, scale, ablation, ik_order, baseline]   # what `pregrasp eval run` runs without --experiment
+  seeds: null           # seeds of every run; null: each manifest's (paper: [0, 1, 2])
+  budget_paths: null    # paths tried per run; null: each manifest's (paper: 10)
+  scenarios: null       # null: every cell; else only the cells of these scenarios
+
 profiles:
   smoke:                # minutes on 2 cores: CI and `make demo`
     assets:
@@ -121,6 +127,11 @@ profiles:
       seeds: [0]
       budget_paths: 3
       mppi: {samples: 16, iterations: 3}
+    eval:               # a small version of one table: the ablation on food_container, one seed
+      experiments: [ablation]
+      seeds: [0]
+      budget_paths: 3
+      scenarios: [food_container]
   paper:                # the full reproduction
     assets:
       objects: all
@@ -136,3 +147,6 @@ profiles:
       labels: {per_cell: 6}
       pretrain: {batch: 32, epochs: 20, clouds_per_context: 2}
       score: {batch: 128, epochs: 40}
+    eval:
+      seeds: [0, 1, 2]
+      budget_paths: 10

@@ -48,3 +48,17 @@ def load_runs(folder: Path) -> dict[str, list[dict]]:
         m = json.loads(p.read_text())
         out.setdefault(m["scenario"], []).append(m)
     return out
+
+
+def load_experiment_runs(folder: Path) -> list[dict]:
+    """Runs of one experiment, ``folder/<cell>/seed*/metrics.json``, by cell name then seed."""
+    runs = [json.loads(p.read_text()) for p in Path(folder).glob("*/seed*/metrics.json")]
+    return sorted(runs, key=lambda m: (m.get("cell", m["scenario"]), m["seed"]))
+
+
+def group(runs: list[dict], key) -> dict:
+    """Runs grouped by ``key(run)``, groups in order of first appearance."""
+    out: dict = {}
+    for m in runs:
+        out.setdefault(key(m), []).append(m)
+    return out

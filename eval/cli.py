@@ -1,4 +1,5 @@
-"""``pregrasp eval table --runs DIR``: the main table (paper Table 1) from plan runs."""
+"""``pregrasp eval``: ``table`` / ``report`` (the main table from plan-stage runs), ``run`` (an
+experiment manifest's plan runs, resumable) and ``tables`` (every experiment's table and MCAP)."""
 
 from __future__ import annotations
 
@@ -57,6 +58,43 @@ def _report(args) -> int:
     return 0
 
 
+def _run(args) -> int:
+    import time
+
+    from eval.experiment_runner import run_experiment
+    from pregrasp.errors import ManifestError
+    from pregrasp.manifest.experiment_registry import load_experiment
+    from pregrasp.params import resolve_params
+
+    params = resolve_params(args.params, args.profile)
+    names = [args.experiment] if args.experiment else list((params.get("eval") or {}).get("experiments") or [])
+    if not names:
+        raise ManifestError("no experiment given and none listed", path=args.params, field="eval.experiments")
+    manifests = [load_experiment(n)[1] for n in names]  # every name checked before any run
+    seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else None
+    for m in manifests:
+        t0 = time.perf_counter()
+        s = run_experiment(m, params, Path(args.out), Path(args.models), Path(args.dataset), seeds=seeds,
+                           rows=args.row, cells=args.cell, budget_paths=args.budget_paths)
+        ok = sum(bool(r["success"]) for r in s["runs"])
+        print(f"experiment {m.id}: {len(s['runs'])} runs ({s['computed']} computed, {s['resumed']} resumed), "
+              f"{ok} successful, {time.perf_counter() - t0:.1f} s -> {args.out}/{m.id}/")
+        for r in s["runs"]:
+            print(f"  {r['cell']} seed {r['seed']}: success {r['success']}, r_suc {r['r_suc']}, N_path {r['n_path']}, "
+                  f"{r['wall_time_s']} s{' (resumed)' if r['resumed'] else ''}")
+    return 0
+
+
+def _tables(args) -> int:
+    from eval.experiment_report import write_report
+
+    names = [n.strip() for n in args.experiments.split(",")] if args.experiments else None
+    p = write_report(Path(args.experiments_dir), Path(args.out), names)
+    print(p.read_text())
+    print(f"-> {p}, {args.out}/<experiment>.mcap")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eval", help="tables from planning runs")
     s = p.add_subparsers(dest="eval_command", required=True)
@@ -68,6 +106,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--runs", default="data/plan")
     q.add_argument("--out", default="data/report")
     q.set_defaults(func=_report)
+    q = s.add_parser("run", help="an experiment (manifests/experiments/<name>.yaml) as plan runs, resumable")
+    q.add_argument("--experiment", default=None, help="experiment name or path (default: the profile's "
+                                                      "eval.experiments)")
+    q.add_argument("--params", default="params.yaml")
+    q.add_argument("--profile", default=None, help="smoke | paper (default: params.yaml's profile)")
+    q.add_argument("--models", default="data/train", help="folder with cvae/, labels/, pretrain/, score/")
+    q.add_argument("--dataset", default="data/datagen")
+    q.add_argument("--out", required=True, help="runs go to OUT/<experiment>/<cell>/seed<S>/")
+    q.add_argument("--row", action="append", default=None, help="only the cells of this row (repeat or comma list)")
+    q.add_argument("--cell", action="append", default=None, help="only this cell (repeat or comma list)")
+    q.add_argument("--seeds", default=None, help="comma list (default: eval.seeds, else the manifest's)")
+    q.add_argument("--budget-paths", type=int, default=None, help="paths per run (default: eval.budget_paths, "
+                                                                  "else the manifest's, else plan.budget_paths)")
+    q.set_defaults(func=_run)
+    q = s.add_parser("tables", help="every experiment's table beside the paper's: report.md plus <name>.mcap")
+    q.add_argument("--experiments-dir", required=True, help="the --out folder of 'eval run'")
+    q.add_argument("--out", required=True)
+    q.add_argument("--experiments", default=None, help="comma list (default: every experiment found)")
+    q.set_defaults(func=_tables)
 
 
 __all__ = ["register"]

@@ -5,9 +5,10 @@ Topics (all JSON-encoded):
 
 - ``/metrics``: one message per run, the run's ``metrics.json`` (schema ``pregrasp.RunMetrics``);
 - ``/tables``: one message per table, ``{"name", "markdown"}`` (schema ``pregrasp.Table``);
-- ``/<scenario>/seed<S>/object``: ``foxglove.FrameTransforms``, world -> object per step;
-- ``/<scenario>/seed<S>/fingertips``: ``foxglove.SceneUpdate``, thumb and index as spheres.
+- ``/<run>/seed<S>/object``: ``foxglove.FrameTransforms``, world -> object per step;
+- ``/<run>/seed<S>/fingertips``: ``foxglove.SceneUpdate``, thumb and index as spheres.
 
+``<run>`` is the experiment cell (``metrics['cell']``) where the run has one, else the scenario.
 Log times are simulation times (step x dt) plus one hour per run, so runs do not overlap.
 """
 
@@ -79,7 +80,7 @@ def write_experiment(path: str | Path, runs: list[dict], tables: dict[str, str],
         for i, (m, tr) in enumerate(zip(runs, trajectories or [])):
             if tr is None:
                 continue
-            base = f"/{m['scenario']}/seed{m['seed']}"
+            base = f"/{m.get('cell', m['scenario'])}/seed{m['seed']}"
             ch_o = w.register_channel(topic=f"{base}/object", message_encoding="json",
                                       schema_id=sid["foxglove.FrameTransforms"])
             ch_f = w.register_channel(topic=f"{base}/fingertips", message_encoding="json",

@@ -34,11 +34,14 @@ class Scene:
         return np.stack([b.half_extents_m for b in self.boxes])
 
 
-def load_scene(ref: str | Path, params: dict, manifests_root: Path | None = None) -> Scene:
-    """The scenario ``ref`` (name or path) with its object processed and placed. Raises
-    ManifestError / UnknownNameError naming the file and field for bad manifests, an unknown
-    object, or an object that starts inside a box."""
+def load_scene(ref: str | Path, params: dict, manifests_root: Path | None = None, scale=None) -> Scene:
+    """The scenario ``ref`` (name or path) with its object processed and placed. ``scale``: optional
+    per-axis factors (3,) in the object frame, multiplied with the manifest's own ``scale`` (the
+    object still rests on ``rest_on_m``). Raises ManifestError / UnknownNameError naming the file
+    and field for bad manifests, an unknown object, or an object that starts inside a box."""
     path, m = load_scenario(ref, manifests_root)
+    if scale is not None:
+        m = m.model_copy(update={"scale": tuple(float(a) * float(b) for a, b in zip(m.scale, scale))})
     reg = ObjectRegistry(manifests_root)
     if m.object not in reg.ids():
         from pregrasp.errors import UnknownNameError

@@ -37,26 +37,49 @@ def plan_hash(params: dict, models_dir: Path) -> str:
     return params_hash({"plan": plan, "models": ups, "datagen_ik": params["datagen"].get("ik")})
 
 
-def _one(run: _Run) -> dict:
+def _models(params: dict, models_dir: Path, dataset_dir: Path):
+    """The models of this worker process, loaded once per (models, dataset, score variant)."""
     from plan.cli import load_models
-    from plan.planner import plan_scene
-    from plan.run_output import write_run
-    from plan.scene import load_scene
 
-    key = (run.models, run.dataset)
+    key = (str(models_dir), str(dataset_dir), params["plan"]["score_variant"])
     if key not in _MODELS:
         import torch
 
         torch.set_num_threads(1)
         _MODELS.clear()
-        _MODELS[key] = load_models(run.params, Path(run.models), Path(run.dataset))
-    scene = load_scene(run.scenario, run.params)
-    r = plan_scene(scene, _MODELS[key], run.params, run.seed)
-    out = Path(run.out) / run.scenario / f"seed{run.seed}"
-    m = write_run(out, r, run.params)
-    m["plan_hash"] = run.phash
-    write_json(out / "metrics.json", m)
+        _MODELS[key] = load_models(params, Path(models_dir), Path(dataset_dir))
+    return _MODELS[key]
+
+
+def run_one(scenario: str, seed: int, params: dict, models_dir: Path, dataset_dir: Path, out_dir: Path,
+            extra: dict | None = None) -> dict:
+    """Plan one scenario x seed into ``out_dir`` (``metrics.json``, ``trajectory.npz``) and return the
+    metrics, ``extra`` merged in. Reads from ``params['plan']`` besides the planner's settings:
+    ``object_scale`` (optional per-axis factors, multiplied with the scenario's scale) and
+    ``baseline`` (true: the direct-grasp baseline of :mod:`plan.baseline` instead of the planner)."""
+    from plan.planner import plan_scene
+    from plan.run_output import write_run
+    from plan.scene import load_scene
+
+    pc = params["plan"]
+    models = _models(params, models_dir, dataset_dir)
+    scene = load_scene(scenario, params, scale=pc.get("object_scale"))
+    out = Path(out_dir)
+    if pc.get("baseline", False):
+        from plan.baseline import baseline_scene, write_baseline_run
+
+        m = write_baseline_run(out, baseline_scene(scene, models, params, seed), params)
+    else:
+        m = write_run(out, plan_scene(scene, models, params, seed), params)
+    if extra:
+        m.update(extra)
+        write_json(out / "metrics.json", m)
     return m
+
+
+def _one(run: _Run) -> dict:
+    return run_one(run.scenario, run.seed, run.params, Path(run.models), Path(run.dataset),
+                   Path(run.out) / run.scenario / f"seed{run.seed}", {"plan_hash": run.phash})
 
 
 def run_plan_stage(params: dict, out: Path, models_dir: Path, dataset_dir: Path) -> dict:
