@@ -78,3 +78,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--profile", default=None)
     p.add_argument("--out")
     p.set_defaults(func=_bench)
+    from plan.motion_bench import register as register_motion
+
+    register_motion(sub)
