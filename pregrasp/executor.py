@@ -1,4 +1,4 @@
-"""Fan work out: one small interface, local backends now, room for Ray.
+"""Fan work out: one small interface; serial, local-process and Ray backends.
 
 Stages hand an executor a picklable function and a list of work items; results come back in
 item order, whatever order they finish in, so outputs do not depend on the backend or the
@@ -30,10 +30,12 @@ class Failure:
 
 
 class Executor(Protocol):
-    def map(self, fn: Callable, items: Sequence, desc: str = "") -> list: ...
+    def map(self, fn: Callable, items: Sequence, desc: str = "", progress: bool = True) -> list:
+        """``[fn(item) or its Failure for item in items]``, in item order; a bar named ``desc``."""
 
 
-def _call(fn, item):
+def call_item(fn: Callable, item):
+    """``fn(item)``, or the Failure it raised (the per-item wrapper every backend runs)."""
     try:
         return fn(item)
     except Exception as exc:  # reported per item, never swallowed
@@ -47,7 +49,7 @@ class SerialExecutor:
     """Everything in this process, in order (debugging, tests, one-core machines)."""
 
     def map(self, fn: Callable, items: Sequence, desc: str = "", progress: bool = True) -> list:
-        return [_call(fn, it) for it in tqdm(items, desc=desc, disable=not progress or not desc, leave=False)]
+        return [call_item(fn, it) for it in tqdm(items, desc=desc, disable=not progress or not desc, leave=False)]
 
 
 class LocalProcessExecutor:
@@ -63,19 +65,28 @@ class LocalProcessExecutor:
         results: list = [None] * len(items)
         ctx = mp.get_context("spawn")
         with cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx) as pool:
-            futs = {pool.submit(_call, fn, it): i for i, it in enumerate(items)}
+            futs = {pool.submit(call_item, fn, it): i for i, it in enumerate(items)}
             for fut in tqdm(cf.as_completed(futs), total=len(futs), desc=desc, disable=not progress or not desc,
                             leave=False):
                 results[futs[fut]] = fut.result()
         return results
 
 
+def _ray(cfg: dict) -> Executor:
+    from pregrasp.ray_executor import make_ray_executor  # ray is an optional extra
+
+    return make_ray_executor(cfg)
+
+
 BACKENDS = {"serial": lambda cfg: SerialExecutor(),
-            "local": lambda cfg: LocalProcessExecutor(cfg.get("workers", 2))}
+            "local": lambda cfg: LocalProcessExecutor(cfg.get("workers", 2)),
+            "ray": _ray}
 
 
 def make_executor(cfg: dict | None = None) -> Executor:
-    """An executor from ``params.yaml: executor`` (``backend``: serial | local; ``workers``)."""
+    """An executor from ``params.yaml: executor``: ``backend`` (serial | local | ray), ``workers``
+    (processes of the local pool, CPUs of a local Ray instance), ``ray_address`` (see
+    :mod:`pregrasp.ray_executor`)."""
     cfg = dict(cfg or {})
     backend = cfg.get("backend", "local")
     if backend not in BACKENDS:
