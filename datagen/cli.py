@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pregrasp.cli.executor_option import add_executor_options, apply_executor_options
+
 
 def _datagen(args) -> int:
     from datagen.stage import run_datagen
     from pregrasp.params import resolve_params
 
-    params = resolve_params(args.params, args.profile)
+    params = apply_executor_options(resolve_params(args.params, args.profile), args)
     s = run_datagen(params, Path(args.out), cells=args.cells, params_path=args.params)
     rest = f", {len(s['not_selected'])} not selected" if s["not_selected"] else ""
     print(f"datagen ({s['profile']} profile): {s['cells_planned']} cells: {len(s['done'])} done, "
@@ -26,6 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="output folder (shards/, dataset.json)")
     p.add_argument("--cells", nargs="+", metavar="KEY", default=None,
                    help="compute only these cells, e.g. 013_apple__table__s1.000-1.000-1.000")
+    add_executor_options(p)
     p.set_defaults(func=_datagen)
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pregrasp.cli.executor_option import add_executor_options, apply_executor_options
+
 
 def load_models(params: dict, train_dir: Path, dataset_dir: Path):
     from datagen.dataset import load_dataset
@@ -49,7 +51,7 @@ def _plan_stage(args) -> int:
     from plan.stage import run_plan_stage
     from pregrasp.params import resolve_params
 
-    params = resolve_params(args.params, args.profile)
+    params = apply_executor_options(resolve_params(args.params, args.profile), args)
     s = run_plan_stage(params, Path(args.out), Path(args.models), Path(args.dataset))
     ok = sum(r["success"] for r in s["runs"])
     print(f"plan stage: {len(s['runs'])} runs, {ok} successful -> {args.out}/summary.json")
@@ -67,6 +69,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--profile", default=None)
     q.add_argument("--models", default="data/train")
     q.add_argument("--dataset", default="data/datagen")
+    add_executor_options(q)
     q.set_defaults(func=_plan_stage)
     p = sub.add_parser("plan", help="plan a pregrasp for one scenario (contact graph, MPPI, grasp completion)")
     p.add_argument("--scenario", required=True, help="a name in manifests/scenarios or a path to a .yaml")

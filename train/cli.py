@@ -6,11 +6,13 @@ import argparse
 import json
 from pathlib import Path
 
+from pregrasp.cli.executor_option import add_executor_options, apply_executor_options
+
 
 def _params(args):
     from pregrasp.params import resolve_params
 
-    return resolve_params(args.params, args.profile)
+    return apply_executor_options(resolve_params(args.params, args.profile), args)
 
 
 def _cvae(args) -> int:
@@ -71,6 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     common(q)
     q.add_argument("--dataset", default="data/datagen")
     q.add_argument("--cvae", default="data/train/cvae")
+    add_executor_options(q)
     q.set_defaults(func=_labels)
     q = s.add_parser("pretrain", help="pretrain the score encoders (fingertip clearance task)")
     common(q)
