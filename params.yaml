@@ -4,8 +4,10 @@
 profile: smoke
 
 executor:
-  backend: local        # serial | local (ray: later)
-  workers: 2            # worker processes for the local backend
+  backend: local        # serial | local | ray (the ray extra; or --ray-address on datagen, train labels, plan-stage)
+  workers: 2            # worker processes for the local backend; CPUs of a local Ray instance
+  ray_address: null     # ray backend: null or local (a private instance), auto (this machine's cluster),
+                        # HOST:PORT or ray://HOST:PORT (a remote cluster)
 
 processing:
   n_points: 2048        # surface points per object
