@@ -1,5 +1,6 @@
 """The Ray backend against the local one: the same results in item order, the same per-item
-Failures, and byte-identical datagen shards; plus the CLI switch and the missing-extra error.
+Failures, byte-identical datagen shards and (slow) score-label shards; plus the CLI switch and
+the missing-extra error.
 
 One local Ray instance (2 CPUs, no dashboard) serves the module and is shut down after it. The
 functions below are sent to the workers by value (Ray workers, unlike the local pool's, do not
@@ -99,3 +100,33 @@ def test_missing_ray_is_a_one_line_error(monkeypatch):
         make_executor({"backend": "ray"})
     msg = err.value.one_line()
     assert msg == "'ray' is not installed; install it with: pip install -e '.[ray]'"
+
+
+@pytest.mark.slow
+def test_score_labels_are_byte_identical_to_local(ray_instance, tmp_path, hand):
+    """A tiny dataset and generators, then the labels stage under both backends: the same bytes."""
+    pytest.importorskip("torch")
+    from test_train_stages import _tiny
+
+    from datagen.stage import run_datagen
+    from train.cvae_stage import run_train_cvae
+    from train.score_labels import run_score_labels
+
+    p = _tiny(["036_wood_block"])
+    run_datagen(p, tmp_path / "datagen")
+    run_train_cvae(p, tmp_path / "datagen", tmp_path / "cvae", progress=False)
+    walls = {}
+    for backend in ("local", "ray"):
+        t = time.perf_counter()
+        run_score_labels({**p, "executor": {"backend": backend, "workers": 2}}, tmp_path / "datagen",
+                         tmp_path / "cvae", tmp_path / backend)
+        walls[backend] = round(time.perf_counter() - t, 1)
+    print(f"\nscore labels wall: local {walls['local']} s, ray {walls['ray']} s")
+
+    def deterministic(out: Path) -> dict[str, bytes]:
+        files = sorted((out / "shards").iterdir())
+        return {f.name: f.read_bytes() for f in files if not f.name.endswith(".timing.json")}
+
+    a, b = deterministic(tmp_path / "local"), deterministic(tmp_path / "ray")
+    assert len(a) == 4 and a == b  # (table, free) x (.npz, .json)
+    assert (tmp_path / "local" / "labels.json").read_bytes() == (tmp_path / "ray" / "labels.json").read_bytes()
