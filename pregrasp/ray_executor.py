@@ -11,7 +11,8 @@ Where the work runs (``address``):
   local instance with ``num_cpus`` CPUs is started for the call and shut down when it returns.
 - ``"auto"`` or ``"host:port"``: join the cluster started with ``ray start`` (on this machine, or
   as a node of it); ``"ray://host:port"``: join a remote cluster through the Ray Client. The
-  cluster decides the CPUs; ``num_cpus`` is not used.
+  cluster decides the CPUs; ``num_cpus`` is not used. A cluster that cannot be reached is a
+  one-line StageError (after Ray's own connection timeout).
 
 Workers import the project by name, so every node needs the same pregrasp installed, and the
 stages' input and output folders must be the same paths on every node (a shared filesystem).
@@ -26,7 +27,7 @@ from collections.abc import Callable, Sequence
 
 from tqdm import tqdm
 
-from pregrasp.errors import MissingExtraError
+from pregrasp.errors import MissingExtraError, StageError
 from pregrasp.executor import Failure, call_item
 
 
@@ -57,7 +58,8 @@ class RayExecutor:
         self._ray = _import_ray()
 
     def _connect(self) -> bool:
-        """Make sure this process is connected to Ray; True when this call started the instance."""
+        """Make sure this process is connected to Ray; True when this call connected it (and so
+        shuts the connection down after: a started local instance stops, a joined cluster stays)."""
         ray = self._ray
         if ray.is_initialized():
             return False
@@ -65,7 +67,12 @@ class RayExecutor:
             ray.init(address="local", num_cpus=self.num_cpus, include_dashboard=False,
                      logging_level=logging.WARNING)
         else:
-            ray.init(address=self.address, logging_level=logging.WARNING)
+            try:
+                ray.init(address=self.address, logging_level=logging.WARNING)
+            except (ConnectionError, ValueError, RuntimeError) as exc:
+                first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+                raise StageError(f"cannot join the Ray cluster at '{self.address}': {first}",
+                                 field="executor.ray_address") from None
         return True
 
     def map(self, fn: Callable, items: Sequence, desc: str = "", progress: bool = True) -> list:
