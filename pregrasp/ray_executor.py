@@ -7,8 +7,9 @@ when an executor is made (the ``ray`` extra); without it, a one-line MissingExtr
 
 Where the work runs (``address``):
 
-- ``None`` or ``"local"``: a Ray instance already running in this process is used as it is; otherwise a private
-  local instance with ``num_cpus`` CPUs is started for the call and shut down when it returns.
+- ``None`` or ``"local"``: a Ray instance already running in this process is used as it is;
+  otherwise a private local instance with ``num_cpus`` CPUs is started for the call and shut
+  down when it returns.
 - ``"auto"`` or ``"host:port"``: join the cluster started with ``ray start`` (on this machine, or
   as a node of it); ``"ray://host:port"``: join a remote cluster through the Ray Client. The
   cluster decides the CPUs; ``num_cpus`` is not used. A cluster that cannot be reached is a
