@@ -49,6 +49,7 @@ class MotionResult:
     init_source: list[str]  # per keyframe in solve order: certified_grasp | guesses | next_keyframe | previous_keyframe
     final_source: str  # what the last frame's grasp is: certified_completion | uncertified_completion
     order: str
+    rungs: int  # length of the tolerance ladder: a frame whose level equals it met no rung
     timings_s: dict = field(default_factory=dict)
     measures: dict = field(default_factory=dict)
 
@@ -159,10 +160,10 @@ def synthesize_motion(hand, obj, boxes, record: dict, stage_starts: np.ndarray, 
     wall = time.perf_counter() - t0
     res = MotionResult(frames=ft, solution=sol, keyframe_order=[int(f) for f in seq], keyframe_init=np.stack(inits),
                        init_source=sources, final_source="certified_completion" if grasp_q is not None
-                       else "uncertified_completion", order=cfg.order,
+                       else "uncertified_completion", order=cfg.order, rungs=len(cfg.ladder),
                        timings_s={"keyframes": round(t_key, 3), "in_between": round(wall - t_key, 3),
                                   "total": round(wall, 3), "per_frame": round(wall / F, 4)})
-    res.measures = motion_measures(res, len(cfg.ladder), timestep_s)
+    res.measures = motion_measures(res, res.rungs, timestep_s)
     return res
 
 

@@ -172,15 +172,21 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         replay = PathSimulator(fresh, tri, chosen.nodes, int(pc["steps_per_stage"])).run(chosen.controls, record=True)
         result.certification = certify(chosen.rollout.record, scene.obj.mass_kg, scene.obj.inertia, replay.record,
                                        ccfg)
-        if chosen.hand_q is not None and pc.get("lift", True):
-            from plan.grasp_lift import LiftConfig, lift_test
-            from pregrasp.hand.hand_model import load_hand
-
-            result.lift = lift_test(load_hand(), scene.obj, chosen.rollout.final_pose, scene.boxes, chosen.hand_q,
-                                    float(scene.manifest.friction_mu), LiftConfig.from_dict(pc.get("lift_test")))
     t_motion = time.perf_counter()
     result.motion = hand_motion(scene, chosen, pc, tip_cfg.radius_m)
     t_motion = time.perf_counter() - t_motion
+    if chosen is not None and chosen.hand_q is not None and pc.get("lift", True):
+        from plan.grasp_lift import LiftConfig, lift_test
+        from pregrasp.hand.hand_model import load_hand
+
+        # at the motion's final keyframe when it met a tolerance rung, else at the certified completion
+        q, src = chosen.hand_q, "completion"
+        m = result.motion
+        if m is not None and m.solution.level[-1] < m.rungs:
+            q, src = m.solution.q[-1], "final_keyframe"
+        result.lift = lift_test(load_hand(), scene.obj, chosen.rollout.final_pose, scene.boxes, q,
+                                float(scene.manifest.friction_mu), LiftConfig.from_dict(pc.get("lift_test")))
+        result.lift["hand_q_source"] = src
     result.wall_time_s = time.perf_counter() - t0
     result.timings_s = {"graph": round(t_graph, 3), "mppi": round(t_mppi, 3), "completion": round(t_complete, 3),
                         "motion": round(t_motion, 3)}

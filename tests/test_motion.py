@@ -163,3 +163,13 @@ def test_motion_is_written_with_the_run(case, reverse, tmp_path):
     np.testing.assert_array_equal(z["hand_q"], reverse.solution.q)
     np.testing.assert_array_equal(z["hand_frames"], reverse.frames.steps)
     assert z["hand_q"].shape == (len(reverse.frames), 28)
+
+
+def test_the_final_keyframe_lifts_the_brick(case, reverse):
+    from plan.grasp_lift import lift_test
+
+    cell, _, _ = case
+    ft = reverse.frames
+    r = lift_test(cell.hand, cell.obj, ft.object_pose[-1], cell.ctx.boxes, reverse.solution.q[-1],
+                  cell.obj.friction_mu)
+    assert r["held"], r
