@@ -92,6 +92,8 @@ plan:
   seeds: [0, 1, 2]
   score_variant: full
   top_percent: 10       # keep nodes in the top 10 % of s_c or s_n (Algorithm 1's M)
+  reach_gate: true      # thumb-index pairs wider than the dataset's widest grasp score 0 (plan/score_function.py)
+  reach_margin: 0.1     # ... widened by this fraction
   n_stages: 2           # N contact stages per path
   budget_paths: 10      # paths tried before giving up
   steps_per_stage: 50   # physics steps per stage at 250 Hz

@@ -12,14 +12,16 @@ def load_models(params: dict, train_dir: Path, dataset_dir: Path):
     from datagen.dataset import load_dataset
     from datagen.grasp_library import GraspLibrary
     from plan.planner import Models
-    from plan.score_function import ScoreFunction
+    from plan.score_function import ScoreFunction, thumb_index_reach
     from train.inference import load_generators, load_score
 
     ds = load_dataset(dataset_dir)
     score = load_score(params, train_dir / "score", train_dir / "labels", params["plan"]["score_variant"])
     cvae = load_generators(params, train_dir / "cvae", ds.params_hash)
     n = int(params["train"]["cloud_points"])
-    return Models(score=ScoreFunction(score, n, int(params["train"]["seed"])), cvae=cvae,
+    pc = params["plan"]
+    reach = thumb_index_reach(ds.contacts, float(pc.get("reach_margin", 0.1))) if pc.get("reach_gate", True) else None
+    return Models(score=ScoreFunction(score, n, int(params["train"]["seed"]), reach), cvae=cvae,
                   library=GraspLibrary(ds.contacts, ds.hand_q, ds.object_pose, ds.object_id), cloud_points=n)
 
 

@@ -8,13 +8,29 @@ import numpy as np
 import torch
 
 from train.clouds import context_cloud
+from train.cvae import INVALID_TOKEN
+
+
+def thumb_index_reach(contacts: np.ndarray, margin: float) -> float:
+    """The widest thumb-index spacing (m) among certified grasps ``contacts`` (n, 5, 3), widened
+    by the fraction ``margin``: no grasp the dataset holds spreads the two fingers wider."""
+    return float(np.linalg.norm(contacts[:, 0] - contacts[:, 1], axis=1).max() * (1.0 + margin))
 
 
 class ScoreFunction:
-    """Wraps a trained :class:`~train.lit_score.LitScore` (see :func:`train.checkpoint.load_model`)."""
+    """Wraps a trained :class:`~train.lit_score.LitScore` (see :func:`train.checkpoint.load_model`).
 
-    def __init__(self, model, n_points: int, seed: int = 0):
+    ``reach_m``: when given, a condition with both thumb and index placed farther apart than this
+    scores 0. The network is trained on objects of at most about 25 cm, so on the larger scene
+    objects (a 45 cm keyboard) it extrapolates and can rank thumb-index pairs 60 cm apart high,
+    which no hand can span and no completion can turn into a grasp (measured on the paper-profile
+    runs: chosen pairs 25-61 cm apart against at most 11 cm in the dataset). The gate applies the
+    one thing the data says for certain about such pairs.
+    """
+
+    def __init__(self, model, n_points: int, seed: int = 0, reach_m: float | None = None):
         self.model, self.n_points, self.seed = model.eval(), int(n_points), int(seed)
+        self.reach_m = reach_m
 
     def cloud(self, points_obj: np.ndarray, object_pose: np.ndarray | None, box_poses=None, box_half=None
               ) -> np.ndarray:
@@ -35,4 +51,9 @@ class ScoreFunction:
             cc = c[i:i + chunk]
             f = feat.expand(len(cc), -1) if feat.dim() == 1 else feat[i:i + chunk]
             out.append(self.model.net.score(f, cc))
-        return torch.cat(out).double().numpy() if out else np.zeros(0)
+        res = torch.cat(out).double().numpy() if out else np.zeros(0)
+        if self.reach_m is not None and len(res):
+            cn = np.asarray(conds, float)
+            both = (cn[:, 0] < INVALID_TOKEN / 2) & (cn[:, 3] < INVALID_TOKEN / 2)
+            res = np.where(both & (np.linalg.norm(cn[:, :3] - cn[:, 3:], axis=1) > self.reach_m), 0.0, res)
+        return res
