@@ -200,3 +200,30 @@ def test_replay_in_fresh_worlds_is_exact_after_other_rollouts(world):
             for _ in range(2)]
     assert np.array_equal(runs[0].record["object_pose"], runs[1].record["object_pose"])
     assert np.array_equal(runs[0].record["tips"], runs[1].record["tips"])
+
+
+def test_reach_gate_zeroes_only_pairs_wider_than_the_dataset_allows():
+    import torch
+
+    from plan.score_function import ScoreFunction, thumb_index_reach
+    from train.cvae import INVALID_TOKEN
+
+    class Net(torch.nn.Module):
+        def score(self, f, c):
+            return torch.full((len(c),), 0.7)
+
+    class Model(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.net = Net()
+
+    contacts = np.zeros((3, 5, 3))
+    contacts[:, 1, 0] = [0.05, 0.08, 0.10]
+    reach = thumb_index_reach(contacts, 0.1)
+    assert abs(reach - 0.11) < 1e-12
+    tok = [INVALID_TOKEN] * 3
+    conds = np.array([[0, 0, 0, 0.10, 0, 0], [0, 0, 0, 0.12, 0, 0], [0, 0, 0] + tok, tok + [0.5, 0, 0]])
+    feat = torch.zeros(4)
+    s = ScoreFunction(Model(), 16, reach_m=reach).scores(feat, conds)
+    np.testing.assert_allclose(s, [0.7, 0.0, 0.7, 0.7])  # only the 12 cm pair is out of reach
+    np.testing.assert_allclose(ScoreFunction(Model(), 16).scores(feat, conds), 0.7)  # no gate: unchanged
