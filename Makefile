@@ -41,7 +41,7 @@ demo: assets
 	@echo "  model metrics:   data/train/*/metrics.json"
 	@echo "  plans:           data/plan/summary.json, data/plan/<scenario>/seed<S>/{metrics.json,trajectory.npz}"
 	@echo "  report:          data/report/report.md and report.html (main table beside the paper's, plots), data/report/main.mcap"
-	@echo "  experiments:     data/tables/report.md (smoke: the ablation on food_container), data/tables/<name>.mcap"
+	@echo "  experiments:     data/tables/report.md and report.html (smoke: the ablation on food_container), PNGs, <name>.mcap"
 
 # The paper profile's experiments (params.yaml eval.experiments: main, scale, ablation, ik_order,
 # baseline; 3 seeds, 10 paths), resumable: an interrupted run loses no finished plan run. MODELS and

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from eval.aggregate import group
 from eval.paper_numbers import TABLE3
-from eval.wide_table import paper_text, wide_table
+from eval.wide_table import wide_table
 
 VARIANT_LABELS = {"full": "Ours (full)", "no_sdf": "No SDF", "no_shape": "No shape", "no_pretrain": "No pretrain"}
 
@@ -16,4 +16,4 @@ def ablation_table(runs: list[dict]) -> str:
     scenes = list(dict.fromkeys(c for _, c in cells))
     return wide_table("score variant", rows, lambda v: VARIANT_LABELS.get(v, v), scenes,
                       lambda v, c: cells.get((v, c), []),
-                      lambda v, c: paper_text(TABLE3.get((c, v)), (c, v) in TABLE3))
+                      lambda v, c: (TABLE3.get((c, v)), (c, v) in TABLE3, False))

@@ -41,6 +41,21 @@ def fmt(ms: tuple[float, float] | None, digits: int = 3) -> str:
     return "NA" if ms is None else f"{ms[0]:.{digits}f} ({ms[1]:.{digits}f})"
 
 
+DIFF_NOTE = "\ndiff: ours minus the paper, means; NA where a side failed every run, - where a side has no number.\n"
+
+
+def fmt_diff(ours: tuple[float, float] | None, paper: tuple[float, float] | None, *, have_ours: bool = True,
+             have_paper: bool = True, digits: int = 3) -> str:
+    """Ours minus the paper, means only, signed (``-0.417``). ``-`` when a side has nothing to
+    compare (no runs of ours, or no number in the paper); ``NA`` when a side is NA (every run
+    failed within budget)."""
+    if not have_ours or not have_paper:
+        return "-"
+    if ours is None or paper is None:
+        return "NA"
+    return f"{ours[0] - paper[0]:+.{digits}f}"
+
+
 def load_runs(folder: Path) -> dict[str, list[dict]]:
     """Plan runs under ``folder/<scenario>/seed*/metrics.json``, by scenario."""
     out: dict[str, list[dict]] = {}

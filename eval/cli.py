@@ -26,15 +26,14 @@ def _table(args) -> int:
 
 def _report(args) -> int:
     import json
-    import platform
-
-    import numpy as np
 
     from eval.aggregate import load_runs
+    from eval.experiment_report import hand_joint_names, run_arrays
     from eval.main_table import main_table
     from eval.mcap_log import write_experiment
     from eval.plots import main_plots, pyplot
     from eval.report_html import write_html
+    from eval.run_timing import hardware, hardware_text
     from pregrasp.errors import StageError
     from pregrasp.io.atomic_write import write_text
 
@@ -45,16 +44,16 @@ def _report(args) -> int:
         raise StageError("no plan runs found (expected <scenario>/seed<S>/metrics.json)", path=runs_dir)
     md = main_table(by_scene)
     runs = [m for scene in sorted(by_scene) for m in sorted(by_scene[scene], key=lambda m: m["seed"])]
-    trajs = []
-    for m in runs:
-        p = runs_dir / m["scenario"] / f"seed{m['seed']}" / "trajectory.npz"
-        trajs.append(dict(np.load(p)) if p.is_file() else None)
+    arrays = [run_arrays(runs_dir / m["scenario"] / f"seed{m['seed']}") for m in runs]
+    motions = [mo for _, mo in arrays]
+    nq = next((mo["hand_q"].shape[1] for mo in motions if mo is not None), None)
     out.mkdir(parents=True, exist_ok=True)
-    write_experiment(out / "main.mcap", runs, {"main": md}, trajs)
+    write_experiment(out / "main.mcap", runs, {"main": md}, [tr for tr, _ in arrays], motions=motions,
+                     joint_names=hand_joint_names(nq) if nq else None)
     pngs = [p.name for p in main_plots(by_scene, out)]
     wall = sum(m["wall_time_s"] for m in runs)
     line = (f"Runs: {len(runs)}; planning wall time {wall:.1f} s in all; "
-            f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, Python {platform.python_version()}; "
+            f"machine: {hardware_text(hardware())}; "
             f"profile: {runs[0].get('profile')}.")
     figs = "\n".join(f"![{Path(p).stem}]({p})" for p in pngs)
     head = f"# Main table (paper Table 1)\n\n{line}\n\n"
@@ -109,7 +108,7 @@ def _tables(args) -> int:
     names = [n.strip() for n in args.experiments.split(",")] if args.experiments else None
     p = write_report(Path(args.experiments_dir), Path(args.out), names)
     print(p.read_text())
-    print(f"-> {p}, {args.out}/<experiment>.mcap")
+    print(f"-> {p}, {args.out}/report.html, {args.out}/<experiment>/*.png, {args.out}/<experiment>.mcap")
     return 0
 
 
@@ -140,7 +139,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--budget-paths", type=int, default=None, help="paths per run (default: eval.budget_paths, "
                                                                   "else the manifest's, else plan.budget_paths)")
     q.set_defaults(func=_run)
-    q = s.add_parser("tables", help="every experiment's table beside the paper's: report.md plus <name>.mcap")
+    q = s.add_parser("tables", help="every experiment's table beside the paper's: report.md, report.html, PNG plots, "
+                                    "<name>.mcap")
     q.add_argument("--experiments-dir", required=True, help="the --out folder of 'eval run'")
     q.add_argument("--out", required=True)
     q.add_argument("--experiments", default=None, help="comma list (default: every experiment found)")

@@ -1,16 +1,19 @@
-"""``pregrasp eval tables``: one ``report.md`` with a section per experiment found under the
-experiments folder (its table beside the paper's numbers), and one ``<experiment>.mcap`` each
-(:func:`eval.mcap_log.write_experiment`: per-run metrics, the table, the trajectories).
+"""``pregrasp eval tables``: ``report.md`` and a self-contained ``report.html`` with a section
+per experiment found under the experiments folder (its table beside the paper's numbers and the
+difference, its plots in ``<experiment>/*.png``: :mod:`eval.experiment_plots`), a first section
+with the hardware and the wall time per experiment and stage (:mod:`eval.run_timing`), and one
+``<experiment>.mcap`` each (:func:`eval.mcap_log.write_experiment`: per-run metrics, the table,
+the trajectories and the hand joint trajectories).
 
 The report is assembled as a list of sections ``{"title": str, "markdown": str, "images": [png
-paths relative to the report folder]}``, the shape an HTML writer takes; ``report.md`` is their
-concatenation.
+paths relative to the report folder]}`` (``sections.json``), the shape
+:func:`eval.report_html.write_html` takes; ``report.md`` is their concatenation, each section's
+images referenced after its Markdown.
 """
 
 from __future__ import annotations
 
 import json
-import platform
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +23,7 @@ from eval.aggregate import group, load_experiment_runs
 from eval.baseline_table import baseline_table
 from eval.ik_order_table import ik_order_table
 from eval.main_table import main_table
+from eval.run_timing import read_run_summary, timing_markdown
 from eval.scale_table import scale_table
 from pregrasp.errors import StageError
 from pregrasp.io.atomic_write import write_text
@@ -69,25 +73,70 @@ def sections(exp_dir: Path, names: list[str] | None = None) -> tuple[list[dict],
     return out, runs
 
 
-def write_report(exp_dir: Path, out: Path, names: list[str] | None = None) -> Path:
-    """``out/report.md`` and ``out/<experiment>.mcap`` for each experiment; returns report.md."""
-    from eval.mcap_log import write_experiment
+def run_arrays(run_dir: Path) -> tuple[dict | None, dict | None]:
+    """(trajectory.npz, motion.npz) arrays of a run folder, None for a file it lacks."""
+    out = []
+    for name in ("trajectory.npz", "motion.npz"):
+        p = Path(run_dir) / name
+        if p.is_file():
+            with np.load(p) as z:
+                out.append(dict(z))
+        else:
+            out.append(None)
+    return out[0], out[1]
 
+
+def hand_joint_names(nq: int) -> list[str] | None:
+    """The built hand's joint names (the order of ``hand_q``) when its metadata is at hand and
+    has ``nq`` joints, else None (the MCAP writer then names them ``q0`` ...)."""
+    from pregrasp.hand.hand_metadata import HandMetadata
+    from pregrasp.hand.hand_model import hand_paths
+
+    meta = hand_paths()[1]
+    if not meta.is_file():
+        return None
+    try:
+        names = HandMetadata.load(meta).joint_names
+    except Exception:  # a broken cache only costs the names
+        return None
+    return names if len(names) == nq else None
+
+
+def write_report(exp_dir: Path, out: Path, names: list[str] | None = None) -> Path:
+    """``out/report.md``, ``out/report.html``, ``out/sections.json``, ``out/<experiment>/*.png``
+    and ``out/<experiment>.mcap`` for each experiment; returns report.md."""
+    from eval.experiment_plots import experiment_plots
+    from eval.mcap_log import write_experiment
+    from eval.plots import pyplot
+    from eval.report_html import write_html
+
+    pyplot()  # a missing 'report' extra fails here, before any work
     exp_dir, out = Path(exp_dir), Path(out)
     secs, runs = sections(exp_dir, names)
     if not secs:
         raise StageError("no experiment runs found (expected <experiment>/<cell>/seed<S>/metrics.json)",
                          path=exp_dir)
     out.mkdir(parents=True, exist_ok=True)
+    joint_names: list[str] | None = None
     for (name, rs), sec in zip(runs.items(), secs):
-        trajs = []
+        trajs, motions = [], []
         for m in rs:
-            p = exp_dir / name / m["cell"] / f"seed{m['seed']}" / "trajectory.npz"
-            trajs.append(dict(np.load(p)) if p.is_file() else None)
-        write_experiment(out / f"{name}.mcap", rs, {name: sec["markdown"]}, trajs)
-    machine = (f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, "
-               f"Python {platform.python_version()}")
-    md = "# Experiments\n\n" + machine + ".\n\n" + "".join(f"## {s['title']}\n\n{s['markdown']}\n" for s in secs)
+            tr, mo = run_arrays(exp_dir / name / m["cell"] / f"seed{m['seed']}")
+            trajs.append(tr)
+            motions.append(mo)
+            if mo is not None and joint_names is None:
+                joint_names = hand_joint_names(np.shape(mo["hand_q"])[1])
+        write_experiment(out / f"{name}.mcap", rs, {name: sec["markdown"]}, trajs, motions=motions,
+                         joint_names=joint_names)
+        if rs:
+            kind = load_experiment(name)[1].table
+            sec["images"] = [p.relative_to(out).as_posix() for p in experiment_plots(kind, rs, runs, out / name)]
+    summaries = {n: read_run_summary(exp_dir / n) for n in runs}
+    secs.insert(0, {"title": "Hardware and wall time", "markdown": timing_markdown(runs, summaries), "images": []})
+    md = "# Experiments\n\n" + "".join(
+        f"## {s['title']}\n\n{s['markdown']}\n" + "".join(f"![{Path(i).stem}]({i})\n" for i in s["images"])
+        + ("\n" if s["images"] else "") for s in secs)
     write_text(out / "report.md", md)
     write_text(out / "sections.json", json.dumps(secs, indent=2) + "\n")
+    write_html(out, "Experiments", secs)
     return out / "report.md"

@@ -1,6 +1,7 @@
 """``pregrasp eval run``: an experiment manifest expanded into plan runs, fanned out with the
 executor, each written by the plan run writer to ``OUT/<experiment>/<cell>/seed<S>/``, plus
-``OUT/<experiment>/summary.json``.
+``OUT/<experiment>/summary.json`` (the runs) and ``OUT/<experiment>/run_summary.json`` (when,
+how long, on what: :mod:`eval.run_timing`). Neither enters a run's hash or its outputs.
 
 Resume: a run whose ``metrics.json`` parses and carries the run's current hash (the plan settings
 with the cell's overrides, and the models' own recorded hashes: :func:`plan.stage.plan_hash`) is
@@ -16,10 +17,12 @@ from __future__ import annotations
 
 import copy
 import json
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from eval.run_timing import RUN_SUMMARY, now_iso, read_run_summary, run_record
 from pregrasp.errors import ManifestError, StageError
 from pregrasp.executor import Failure, make_executor
 from pregrasp.io.atomic_write import write_json
@@ -114,17 +117,29 @@ def plan_job(job: RunJob) -> dict:
                    job.extra)
 
 
+def _workers(executor, cfg: dict | None) -> int | None:
+    """How many runs the executor runs at once (1 for serial; the CPUs of a Ray instance)."""
+    for attr in ("workers", "num_cpus"):
+        if isinstance(getattr(executor, attr, None), int):
+            return getattr(executor, attr)
+    backend = (cfg or {}).get("backend", "local")
+    return 1 if backend == "serial" else (cfg or {}).get("workers")
+
+
 def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models: Path, dataset: Path,
                    seeds=None, rows=None, cells=None, budget_paths: int | None = None,
                    run_fn: Callable[[RunJob], dict] = plan_job) -> dict:
     """Run what is not finished yet; write and return ``OUT/<experiment>/summary.json``
-    (``runs``: per run cell, seed, success, r_suc, n_path, wall_time_s, resumed; ``failed``).
+    (``runs``: per run cell, seed, success, r_suc, n_path, wall_time_s, resumed; ``failed``), and
+    write ``OUT/<experiment>/run_summary.json`` (:func:`eval.run_timing.run_record`).
     ``run_fn`` must be picklable for the process executor and write ``job.out_dir/metrics.json``
     with ``job.extra`` merged in. Raises StageError after the summary when a run failed."""
+    started, t0 = now_iso(), time.perf_counter()
     jobs = expand(manifest, params, out, models, dataset, seeds, rows, cells, budget_paths)
     done = {j.out_dir: m for j in jobs if (m := finished(j)) is not None}
     todo = [j for j in jobs if j.out_dir not in done]
-    results = make_executor(params.get("executor")).map(run_fn, todo, desc=f"{manifest.id} runs")
+    executor = make_executor(params.get("executor"))
+    results = executor.map(run_fn, todo, desc=f"{manifest.id} runs")
     failed = {}
     for j, m in zip(todo, results):
         if isinstance(m, Failure):
@@ -138,6 +153,11 @@ def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models
     summary = {"experiment": manifest.id, "profile": params.get("profile"), "runs": runs, "failed": failed,
                "computed": len(todo) - len(failed), "resumed": len(jobs) - len(todo)}
     write_json(Path(out) / manifest.id / "summary.json", summary)
+    folder = Path(out) / manifest.id
+    cfg = params.get("executor") or {}
+    write_json(folder / RUN_SUMMARY, run_record(manifest.id, started, time.perf_counter() - t0, summary["computed"],
+                                                summary["resumed"], len(failed), cfg.get("backend", "local"),
+                                                _workers(executor, cfg), read_run_summary(folder)))
     if failed:
         raise StageError(f"{len(failed)} runs of experiment '{manifest.id}' failed: "
                          + "; ".join(f"{k}: {e}" for k, e in failed.items()))

@@ -32,7 +32,8 @@ def order_of(m: dict) -> str:
     return mo.get("order") or ((m.get("overrides") or {}).get("motion") or {}).get("order") or "?"
 
 
-def _ms(runs: list[dict], key: str, factor: float) -> tuple[float, float] | None:
+def motion_stat(runs: list[dict], key: str, factor: float = 1.0) -> tuple[float, float] | None:
+    """Mean (std) of ``metrics["motion"][key] * factor`` over the runs that carry a finite value; None if none does."""
     v = [float(r["motion"][key]) * factor for r in runs
          if isinstance(r.get("motion"), dict) and isinstance(r["motion"].get(key), (int, float))
          and np.isfinite(r["motion"][key])]
@@ -44,7 +45,7 @@ def _ms(runs: list[dict], key: str, factor: float) -> tuple[float, float] | None
 
 def _row(label: str, order: str, runs: list[dict]) -> str:
     with_motion = sum(isinstance(r.get("motion"), dict) for r in runs)
-    vals = [fmt(_ms(runs, k, f), d) for k, _, f, d in COLUMNS]
+    vals = [fmt(motion_stat(runs, k, f), d) for k, _, f, d in COLUMNS]
     return f"| {label} | {order} | {len(runs)} | {with_motion} | " + " | ".join(vals) + " |"
 
 

@@ -6,7 +6,12 @@ Topics (all JSON-encoded):
 - ``/metrics``: one message per run, the run's ``metrics.json`` (schema ``pregrasp.RunMetrics``);
 - ``/tables``: one message per table, ``{"name", "markdown"}`` (schema ``pregrasp.Table``);
 - ``/<run>/seed<S>/object``: ``foxglove.FrameTransforms``, world -> object per step;
-- ``/<run>/seed<S>/fingertips``: ``foxglove.SceneUpdate``, thumb and index as spheres.
+- ``/<run>/seed<S>/fingertips``: ``foxglove.SceneUpdate``, thumb and index as spheres;
+- ``/<run>/seed<S>/hand_joints``: ``pregrasp.HandJoints``, one message per animation frame of the
+  run's ``motion.npz`` where it has one: ``frame`` (index), ``step`` (physics step), ``time``
+  (simulation seconds, step x dt), ``keyframe``, ``tolerance_level`` (accepted rung of the
+  loosening ladder), ``joint_names`` and ``positions`` (nq, the hand URDF's joint order; metres
+  for the wrist translation, radians otherwise).
 
 ``<run>`` is the experiment cell (``metrics['cell']``) where the run has one, else the scenario.
 Log times are simulation times (step x dt) plus one hour per run, so runs do not overlap.
@@ -32,6 +37,11 @@ SCHEMAS = {
                                                             "r_suc": {"type": "number"},
                                                             "n_path": {"type": "integer"}}},
     "pregrasp.Table": {"type": "object", "properties": {"name": {"type": "string"}, "markdown": {"type": "string"}}},
+    "pregrasp.HandJoints": {"type": "object", "properties": {
+        "frame": {"type": "integer"}, "step": {"type": "integer"}, "time": {"type": "number"},
+        "keyframe": {"type": "boolean"}, "tolerance_level": {"type": "integer"},
+        "joint_names": {"type": "array", "items": {"type": "string"}},
+        "positions": {"type": "array", "items": {"type": "number"}}}},
     "foxglove.FrameTransforms": {"type": "object", "properties": {"transforms": {"type": "array", "items": _OBJ}}},
     "foxglove.SceneUpdate": {"type": "object", "properties": {"deletions": {"type": "array"},
                                                              "entities": {"type": "array", "items": _OBJ}}},
@@ -58,10 +68,19 @@ def _pose(T: np.ndarray) -> tuple[dict, dict]:
             {"x": float(x), "y": float(y), "z": float(z), "w": float(w)})
 
 
+def run_prefix(m: dict) -> str:
+    """The topic prefix of a run's trajectory topics: ``/<cell or scenario>/seed<S>``."""
+    return f"/{m.get('cell', m['scenario'])}/seed{m['seed']}"
+
+
 def write_experiment(path: str | Path, runs: list[dict], tables: dict[str, str],
-                     trajectories: list[dict | None] | None = None, dt: float = 1.0 / 250.0) -> Path:
+                     trajectories: list[dict | None] | None = None, dt: float = 1.0 / 250.0,
+                     motions: list[dict | None] | None = None, joint_names: list[str] | None = None) -> Path:
     """Write the MCAP atomically. ``trajectories[i]``: the arrays of run i's ``trajectory.npz``
-    (``object_pose`` (T, 4, 4), ``tips`` (T, 2, 3)), or None."""
+    (``object_pose`` (T, 4, 4), ``tips`` (T, 2, 3)), or None; ``motions[i]``: the arrays of its
+    ``motion.npz`` (``hand_frames`` (F,), ``hand_q`` (F, nq), ``tolerance_level`` (F,),
+    ``keyframe`` (F,) optional), or None; ``joint_names``: the nq names of ``hand_q``'s columns
+    (default ``q0`` ... ``q<nq-1>``)."""
     Writer, _ = _mcap()
     path = Path(path)
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
@@ -77,10 +96,13 @@ def write_experiment(path: str | Path, runs: list[dict], tables: dict[str, str],
         for name, md in tables.items():
             w.add_message(channel_id=ch_t, log_time=0, publish_time=0,
                           data=json.dumps({"name": name, "markdown": md}).encode())
+        for i, (m, mo) in enumerate(zip(runs, motions or [])):
+            if mo is not None:
+                _hand_joints(w, sid["pregrasp.HandJoints"], run_prefix(m), mo, i * RUN_OFFSET_NS, dt, joint_names)
         for i, (m, tr) in enumerate(zip(runs, trajectories or [])):
             if tr is None:
                 continue
-            base = f"/{m.get('cell', m['scenario'])}/seed{m['seed']}"
+            base = run_prefix(m)
             ch_o = w.register_channel(topic=f"{base}/object", message_encoding="json",
                                       schema_id=sid["foxglove.FrameTransforms"])
             ch_f = w.register_channel(topic=f"{base}/fingertips", message_encoding="json",
@@ -105,6 +127,25 @@ def write_experiment(path: str | Path, runs: list[dict], tables: dict[str, str],
     return path
 
 
+def _hand_joints(w, schema_id: int, prefix: str, motion: dict, offset_ns: int, dt: float,
+                 joint_names: list[str] | None) -> None:
+    """The ``<prefix>/hand_joints`` messages of one run's motion arrays (module doc)."""
+    q = np.asarray(motion["hand_q"], float)
+    steps = np.asarray(motion["hand_frames"]).astype(int)
+    levels = np.asarray(motion.get("tolerance_level", np.zeros(len(q), int))).astype(int)
+    keys = np.asarray(motion.get("keyframe", np.zeros(len(q), bool))).astype(bool)
+    names = list(joint_names) if joint_names is not None else [f"q{j}" for j in range(q.shape[1])]
+    if q.ndim != 2 or len(names) != q.shape[1] or not len(steps) == len(levels) == len(keys) == len(q):
+        raise StageError(f"motion of {prefix}: hand_q {q.shape} does not match hand_frames ({len(steps)},), "
+                         f"tolerance_level ({len(levels)},), keyframe ({len(keys)},) and {len(names)} joint names")
+    ch = w.register_channel(topic=f"{prefix}/hand_joints", message_encoding="json", schema_id=schema_id)
+    for k in range(len(q)):
+        t = offset_ns + int(round(steps[k] * dt * 1e9))
+        msg = {"frame": k, "step": int(steps[k]), "time": float(steps[k] * dt), "keyframe": bool(keys[k]),
+               "tolerance_level": int(levels[k]), "joint_names": names, "positions": q[k].tolist()}
+        w.add_message(channel_id=ch, log_time=t, publish_time=t, data=json.dumps(msg).encode())
+
+
 def read_metrics(path: str | Path) -> list[dict]:
     """The per-run metrics of an experiment MCAP, in the order they were written."""
     _, make_reader = _mcap()
@@ -116,7 +157,25 @@ def read_metrics(path: str | Path) -> list[dict]:
         raise StageError("MCAP file not found", path=path) from None
 
 
+def read_hand_trajectories(path: str | Path) -> dict[str, np.ndarray]:
+    """Run topic prefix (``/<run>/seed<S>``) -> its hand joint trajectory (F, nq) float64 from
+    the ``pregrasp.HandJoints`` topics, frames in order."""
+    _, make_reader = _mcap()
+    frames: dict[str, dict[int, list[float]]] = {}
+    try:
+        with open(path, "rb") as f:
+            for schema, channel, msg in make_reader(f).iter_messages():
+                if schema is None or schema.name != "pregrasp.HandJoints":
+                    continue
+                d = json.loads(msg.data)
+                frames.setdefault(channel.topic.removesuffix("/hand_joints"), {})[d["frame"]] = d["positions"]
+    except FileNotFoundError:
+        raise StageError("MCAP file not found", path=path) from None
+    return {p: np.asarray([fr[k] for k in sorted(fr)], float) for p, fr in frames.items()}
+
+
 def read_tables(path: str | Path) -> dict[str, str]:
+    """Table name -> its Markdown, from the ``/tables`` topic."""
     _, make_reader = _mcap()
     with open(path, "rb") as f:
         out = {}

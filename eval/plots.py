@@ -49,11 +49,13 @@ def _split(v: Value) -> tuple[float | None, float | None]:
 
 
 def grouped_bars_figure(groups: Sequence[str], series: dict[str, Sequence[Value]], *, title: str, ylabel: str,
-                        ylim: tuple[float, float] | None = None, hline: tuple[float, str] | None = None):
+                        ylim: tuple[float, float] | None = None, hline: tuple[float, str] | None = None,
+                        na_label: str = "NA (every run failed)"):
     """A grouped bar chart as a matplotlib Figure: one group per ``groups`` entry (x axis), one
     bar per series inside each group, error bars from the stds. ``series[name][i]`` is the value
     of group i (see the module doc for NA). ``hline``: (y, label) drawn as a dashed reference
-    line when it falls inside the y range."""
+    line when it falls inside the y range. ``na_label`` follows the series name in the legend
+    entry of its NA stubs."""
     plt = pyplot()
     groups = list(groups)
     for name, vals in series.items():
@@ -81,7 +83,7 @@ def grouped_bars_figure(groups: Sequence[str], series: dict[str, Sequence[Value]
         if na:
             stub = NA_STUB * (hi - lo)
             ax.bar(xs[na], [stub] * len(na), width * 0.92, bottom=lo, facecolor="white", edgecolor=c,
-                   hatch="///", label=f"{name}: NA (every run failed)")
+                   hatch="///", label=f"{name}: {na_label}")
             for i in na:
                 ax.text(xs[i], lo + stub * 1.3, "NA", ha="center", va="bottom", fontsize=8, color=c,
                         rotation=90 if n > 2 else 0)
@@ -101,10 +103,10 @@ def grouped_bars_figure(groups: Sequence[str], series: dict[str, Sequence[Value]
 
 def grouped_bars(path: str | Path, groups: Sequence[str], series: dict[str, Sequence[Value]], *, title: str,
                  ylabel: str, ylim: tuple[float, float] | None = None, hline: tuple[float, str] | None = None,
-                 dpi: int = 110) -> Path:
+                 na_label: str = "NA (every run failed)", dpi: int = 110) -> Path:
     """Write :func:`grouped_bars_figure` as a PNG at ``path`` and return ``path``."""
     plt = pyplot()
-    fig = grouped_bars_figure(groups, series, title=title, ylabel=ylabel, ylim=ylim, hline=hline)
+    fig = grouped_bars_figure(groups, series, title=title, ylabel=ylabel, ylim=ylim, hline=hline, na_label=na_label)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
     plt.close(fig)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from eval.aggregate import group
 from eval.paper_numbers import TABLE2, TABLE2_OCCASIONAL_FAILURES
-from eval.wide_table import paper_text, wide_table
+from eval.wide_table import wide_table
 
 
 def scale_of(m: dict) -> tuple[float, float, float]:
@@ -23,6 +23,6 @@ def scale_table(runs: list[dict]) -> str:
     scenes = list(dict.fromkeys(c for _, c in cells))
 
     def paper(s, c):
-        return paper_text(TABLE2.get((c, s)), (c, s) in TABLE2, (c, s) in TABLE2_OCCASIONAL_FAILURES)
+        return TABLE2.get((c, s)), (c, s) in TABLE2, (c, s) in TABLE2_OCCASIONAL_FAILURES
 
     return wide_table("scale (x,y,z)", rows, scale_label, scenes, lambda s, c: cells.get((s, c), []), paper)

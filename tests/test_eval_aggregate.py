@@ -30,7 +30,18 @@ def test_all_failed_is_na():
 
 def test_main_table_has_paper_numbers():
     md = main_table({"plate": [_run(True, 0.8, 1)]})
-    assert "| plate | 1 | 1 | 0.800 (0.000) | 0.800 (0.050) |" in md
+    assert "| plate | 1 | 1 | 0.800 (0.000) | 0.800 (0.050) | +0.000 |" in md
+
+
+def test_main_table_difference_column():
+    md = main_table({"bookshelf": [_run(True, 0.5, 1)], "ruler": [_run(False, 0.0, 10)],
+                     "attic": [_run(True, 0.4, 2)]})
+    head = md.splitlines()[0].split(" | ")
+    assert head[4:9] == ["r_suc (paper)", "r_suc diff", "N_path (ours)", "N_path (paper)", "N_path diff"]
+    assert ("| bookshelf | 1 | 1 | 0.500 (0.000) | 0.917 (0.058) | -0.417 | 1.000 (0.000) | 1.667 (1.155) | "
+            "-0.667 |") in md
+    assert "| ruler | 1 | 0 | NA | 0.817 (0.144) | NA | NA | 3.333 (1.528) | NA |" in md  # every run failed
+    assert "| attic | 1 | 1 | 0.400 (0.000) | - | - | 2.000 (0.000) | - | - |" in md  # no paper number
 
 
 def test_mcap_round_trip(tmp_path):

@@ -146,12 +146,14 @@ def test_scale_table_mean_std_na_and_paper():
             _m("keyboard", True, 0.5, 1, **half), _m("keyboard", True, 0.7, 2, **half)]
     md = scale_table(runs)
     r1 = _row(md, "[1,1,1]").split(" | ")
-    # bookshelf: ours (2 of 3 succeeded: '*'), paper, N_path ours, paper, ok; then keyboard
-    assert r1[1:6] == ["0.800 (0.141)*", "0.917 (0.058)", "2.000 (1.414)*", "1.667 (1.155)", "2/3"]
-    assert r1[6:11] == ["0.800 (0.000)", "0.816 (0.076)", "2.000 (0.000)", "1.667 (0.577)", "1/1 |"]
+    # bookshelf: r_suc ours (2 of 3 succeeded: '*'), paper, ours - paper; N_path the same; ok; then keyboard
+    assert r1[1:8] == ["0.800 (0.141)*", "0.917 (0.058)", "-0.117", "2.000 (1.414)*", "1.667 (1.155)", "+0.333", "2/3"]
+    assert r1[8:15] == ["0.800 (0.000)", "0.816 (0.076)", "-0.016", "2.000 (0.000)", "1.667 (0.577)", "+0.333",
+                        "1/1 |"]
     r2 = _row(md, "[1,0.5,1]").split(" | ")
-    assert r2[1:6] == ["NA", "NA", "NA", "NA", "0/2"]  # every run failed; the paper's NA* too
-    assert r2[6:9] == ["0.600 (0.141)", "0.816 (0.104)", "1.500 (0.707)"]
+    assert r2[1:8] == ["NA", "NA", "NA", "NA", "NA", "NA", "0/2"]  # every run failed; the paper's NA* too
+    assert r2[8:14] == ["0.600 (0.141)", "0.816 (0.104)", "-0.216", "1.500 (0.707)", "2.333 (1.155)", "-0.833"]
+    assert "ours minus the paper" in md
 
 
 def test_ablation_table_rows_per_variant():
@@ -159,10 +161,12 @@ def test_ablation_table_rows_per_variant():
             _m("food_container", False, 0.0, 10, score_variant="no_pretrain"),
             _m("plate", True, 0.3, 1, score_variant="no_shape")]
     md = ablation_table(runs)
-    assert "| No SDF | 0.500 (0.141) | 0.583 (0.058) | 3.000 (1.414) | 5.333 (2.887) | 2/2 | - | 0.450 (0.436) |" in md
+    assert ("| No SDF | 0.500 (0.141) | 0.583 (0.058) | -0.083 | 3.000 (1.414) | 5.333 (2.887) | -2.333 | 2/2 | "
+            "- | 0.450 (0.436) | - |") in md  # food_container: no run of ours, so no difference
     nopre = _row(md, "No pretrain").split(" | ")
-    assert nopre[1:3] == ["-", "0.400 (0.132)"] and nopre[6:11] == ["NA", "NA", "NA", "NA", "0/1 |"]
-    assert _row(md, "No shape").split(" | ")[2] == "-"  # no paper number for this variant
+    assert nopre[1:4] == ["-", "0.400 (0.132)", "-"] and nopre[8:15] == ["NA"] * 6 + ["0/1 |"]
+    shape = _row(md, "No shape").split(" | ")
+    assert shape[1:4] == ["0.300 (0.000)", "-", "-"]  # no paper number for this variant
 
 
 def test_ik_order_table_reads_motion_and_tolerates_absence():
@@ -242,10 +246,38 @@ def test_tables_report_and_mcap(tmp_path):
         p.unlink()  # the stub's are not arrays
     md = write_report(tmp_path / "exp", tmp_path / "report").read_text()
     assert "## Score function ablation (paper Table 3)" in md
-    assert "| Ours (full) | 0.500 (0.000)* | 0.800 (0.050) | 1.000 (0.000)* |" in md  # 1 of 2 succeeded
+    assert "| Ours (full) | 0.500 (0.000)* | 0.800 (0.050) | -0.300 | 1.000 (0.000)* |" in md  # 1 of 2 succeeded
     assert [r["cell"] for r in read_metrics(tmp_path / "report" / "ablation.mcap")] == ["plate-full"] * 2
     secs = json.loads((tmp_path / "report" / "sections.json").read_text())
     assert set(secs[0]) == {"title", "markdown", "images"}
+
+
+def test_run_summary_records_invocations_and_report_uses_it(tmp_path):
+    pytest.importorskip("mcap")
+    from eval.experiment_report import write_report
+
+    m = load_experiment("ablation")[1]
+    kw = dict(seeds=[0, 1], cells="plate-full", run_fn=stub_run)
+    run_experiment(m, PARAMS, tmp_path / "exp", tmp_path, tmp_path, **kw)
+    path = tmp_path / "exp" / "ablation" / "run_summary.json"
+    first = json.loads(path.read_text())
+    assert (first["computed"], first["resumed"], first["failed"], first["workers"]) == (2, 0, 0, 1)  # serial
+    assert first["started"] <= first["finished"] and first["hardware"]["cpu_count"] == os.cpu_count()
+    (tmp_path / "exp" / "ablation" / "plate-full" / "seed1" / "metrics.json").unlink()
+    run_experiment(m, PARAMS, tmp_path / "exp", tmp_path, tmp_path, **kw)
+    s = json.loads(path.read_text())
+    assert (s["computed"], s["resumed"], len(s["invocations"])) == (1, 1, 2)
+    assert s["invocations"][0] == {k: v for k, v in first.items() if k not in ("experiment", "invocations",
+                                                                               "elapsed_s_total")}
+    assert s["elapsed_s_total"] == pytest.approx(first["elapsed_s"] + s["elapsed_s"], abs=2e-3)
+    assert not list((tmp_path / "exp" / "ablation").glob(".*.part"))  # written atomically, nothing left over
+    for p in (tmp_path / "exp" / "ablation").rglob("trajectory.npz"):
+        p.unlink()  # the stub's are not arrays
+    s["elapsed_s_total"] = 42.5  # the report states the recorded elapsed time, not the runs' sum (0.2 s)
+    path.write_text(json.dumps(s))
+    md = write_report(tmp_path / "exp", tmp_path / "report").read_text()
+    assert "| ablation | 2 | 1 | 42.5 | 0.2 |" in md and "whole run: **42.5 s**" in md
+    assert "the runner's elapsed time" in md and "where recorded" not in md
 
 
 MODELS = Path(os.environ.get("PREGRASP_TEST_MODELS", "data/train"))
