@@ -25,7 +25,7 @@ from eval.ik_order_table import ik_order_table
 from eval.main_table import main_table
 from eval.run_timing import read_run_summary, timing_markdown
 from eval.scale_table import scale_table
-from pregrasp.errors import StageError
+from pregrasp.errors import AssetError, StageError
 from pregrasp.io.atomic_write import write_text
 from pregrasp.manifest.experiment_manifest import ExperimentManifest
 from pregrasp.manifest.experiment_registry import experiment_names, load_experiment
@@ -92,12 +92,9 @@ def hand_joint_names(nq: int) -> list[str] | None:
     from pregrasp.hand.hand_metadata import HandMetadata
     from pregrasp.hand.hand_model import hand_paths
 
-    meta = hand_paths()[1]
-    if not meta.is_file():
-        return None
     try:
-        names = HandMetadata.load(meta).joint_names
-    except Exception:  # a broken cache only costs the names
+        names = HandMetadata.load(hand_paths()[1]).joint_names
+    except AssetError:  # no hand fetched here, or a broken cache: only the names are lost
         return None
     return names if len(names) == nq else None
 
