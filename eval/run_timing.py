@@ -121,9 +121,8 @@ def timing_markdown(runs: dict[str, list[dict]], summaries: dict[str, dict | Non
         rows.append("| " + " | ".join([n, str(x["runs"]), str(x["workers"] or "-"), el, f"{x['wall_s']:.1f}"] + st)
                     + " |")
     tot = [sum(x["stages_s"].get(k, 0.0) for x in t.values()) for k in keys]
-    el_all = sum(x["elapsed_s"] for x in t.values() if x["elapsed_s"] is not None)
     rows.append("| " + " | ".join(["**all**", str(sum(x["runs"] for x in t.values())), "-",
-                                   f"{el_all:.1f}" if any(x["elapsed_s"] is not None for x in t.values()) else "-",
+                                   f"{whole:.1f}" if measured else "-",  # a partial sum would mislead
                                    f"{sum(x['wall_s'] for x in t.values()):.1f}"] + [f"{v:.1f}" for v in tot]) + " |")
     note = ("Stage columns: the sum over runs of each run's `timings_s`; a run's wall time also holds what no "
             "stage timer covers. With several workers the runs overlap, so their sum exceeds the elapsed time.")
