@@ -276,7 +276,8 @@ def test_run_summary_records_invocations_and_report_uses_it(tmp_path):
     s["elapsed_s_total"] = 42.5  # the report states the recorded elapsed time, not the runs' sum (0.2 s)
     path.write_text(json.dumps(s))
     md = write_report(tmp_path / "exp", tmp_path / "report").read_text()
-    assert "| ablation | 2 | 1 | 42.5 | 0.2 |" in md and "whole run: **42.5 s**" in md
+    assert "| ablation | 2 | 1 | 42.5 | 0.2 |" in md and "| **all** | 2 | - | 42.5 | 0.2 |" in md
+    assert "whole run: **42.5 s**" in md
     assert "the runner's elapsed time" in md and "where recorded" not in md
 
 

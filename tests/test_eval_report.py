@@ -340,7 +340,7 @@ def test_tables_report_html_plots_timing_and_hand_joints(tmp_path):
     assert "| main | 5 | 2 | 123.4 | 100.0 | 5.0 | 50.0 | 2.5 | 10.0 |" in md
     assert "| scale | 3 | - | - | 60.0 | 3.0 | 30.0 | 1.5 | 6.0 |" in md
     others = (3 + 3 + 4 + 2) * 20.0
-    assert f"whole run: **{123.4 + others:.1f} s**" in md
+    assert f"whole run: **{123.4 + others:.1f} s**" in md and "| **all** | 17 | - | - | 340.0 |" in md
     # the hand joints: one message per frame, exactly the motion.npz rows, the metrics untouched
     hands = read_hand_trajectories(out / "main.mcap")
     assert sorted(hands) == ["/bookshelf/seed0", "/ruler/seed1"]
