@@ -18,8 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from plan.contact_graph import build_graph, score_nodes
-from plan.planner import Models, PathOutcome, PlanResult, complete_in_scene
+from plan.planner import Models, PathOutcome, PlanResult, complete_in_scene, scene_graph
 from plan.run_output import metrics_of
 from pregrasp.io.atomic_write import write_bytes, write_json
 
@@ -43,12 +42,7 @@ def baseline_scene(scene, models: Models, params: dict, seed: int) -> PlanResult
     """The baseline on ``scene``, as a one-path :class:`PlanResult` (no controls, no rollout)."""
     pc = params["plan"]
     t0 = time.perf_counter()
-    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
-    sf = models.score
-    cloud_c = sf.cloud(scene.obj.points, scene.object_pose, scene.box_poses, scene.box_half_extents)
-    cloud_n = sf.cloud(scene.obj.points, None)
-    s_c, s_n = score_nodes(sf, tri, cloud_c, cloud_n, seed)
-    g = build_graph(tri, s_c, s_n, float(pc["top_percent"]))
+    tri, g = scene_graph(scene, models.score, float(pc["top_percent"]), seed)
     k = top_node(g)
     pair = g.nodes[k]
     centroids = tri[pair].mean(1)  # (2, 3)

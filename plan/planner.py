@@ -119,16 +119,22 @@ def hand_motion(scene, chosen: PathOutcome | None, pc: dict, tip_radius_m: float
                              ACTIVE[chosen.final_mode], chosen.hand_q, tip_radius_m, cfg)
 
 
+def scene_graph(scene, sf, top_percent: float, seed: int):
+    """(triangles (F, 3, 3) object frame, :class:`~plan.contact_graph.ContactGraph`) of the scene
+    at its initial pose (Algorithm 1: every node scored in context and without)."""
+    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    cloud_c = sf.cloud(scene.obj.points, scene.object_pose, scene.box_poses, scene.box_half_extents)
+    cloud_n = sf.cloud(scene.obj.points, None)
+    s_c, s_n = score_nodes(sf, tri, cloud_c, cloud_n, seed)
+    return tri, build_graph(tri, s_c, s_n, top_percent)
+
+
 def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) -> PlanResult:
     pc = params["plan"]
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    tri, g = scene_graph(scene, models.score, float(pc["top_percent"]), seed)
     sf = models.score
-    cloud_c = sf.cloud(scene.obj.points, scene.object_pose, scene.box_poses, scene.box_half_extents)
-    cloud_n = sf.cloud(scene.obj.points, None)
-    s_c, s_n = score_nodes(sf, tri, cloud_c, cloud_n, seed)
-    g = build_graph(tri, s_c, s_n, float(pc["top_percent"]))
     paths = best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]))
     t_graph = time.perf_counter() - t0
     tip_cfg = FingertipConfig.from_dict(pc.get("fingertip"))

@@ -8,6 +8,7 @@ from pathlib import Path
 from pregrasp.errors import UnknownNameError
 from pregrasp.io.yaml_file import load_model
 from pregrasp.manifest.experiment_manifest import ExperimentManifest
+from pregrasp.manifest.named_file import named_yaml, yaml_names
 from pregrasp.manifest.scenario_registry import scenario_names
 from pregrasp.paths import manifests_root
 
@@ -17,19 +18,13 @@ def experiments_dir(root: Path | None = None) -> Path:
 
 
 def experiment_names(root: Path | None = None) -> list[str]:
-    return sorted(p.stem for p in experiments_dir(root).glob("*.yaml"))
+    return yaml_names(experiments_dir(root))
 
 
 def load_experiment(ref: str | Path, root: Path | None = None) -> tuple[Path, ExperimentManifest]:
     """(path, manifest) for an experiment name or a path to a ``.yaml`` file. Raises
     ManifestError naming the file and field, UnknownNameError listing the valid names."""
-    p = Path(ref)
-    if p.suffix in (".yaml", ".yml") or p.is_file():
-        path = p
-    else:
-        path = experiments_dir(root) / f"{ref}.yaml"
-        if not path.is_file():
-            raise UnknownNameError("experiment", str(ref), experiment_names(root), field="--experiment")
+    path = named_yaml(ref, experiments_dir(root), "experiment")
     m = load_model(path, ExperimentManifest)
     known = scenario_names(root)
     for i, c in enumerate(m.cells):

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pregrasp.errors import ManifestError, UnknownNameError
+from pregrasp.errors import ManifestError
 from pregrasp.io.yaml_file import load_model
+from pregrasp.manifest.named_file import named_yaml, yaml_names
 from pregrasp.manifest.scenario_manifest import ScenarioManifest
 from pregrasp.paths import manifests_root
 
@@ -15,18 +16,12 @@ def scenarios_dir(root: Path | None = None) -> Path:
 
 
 def scenario_names(root: Path | None = None) -> list[str]:
-    return sorted(p.stem for p in scenarios_dir(root).glob("*.yaml"))
+    return yaml_names(scenarios_dir(root))
 
 
 def load_scenario(ref: str | Path, root: Path | None = None) -> tuple[Path, ScenarioManifest]:
     """(path, manifest) for a scenario name or a path to a ``.yaml`` file."""
-    p = Path(ref)
-    if p.suffix in (".yaml", ".yml") or p.is_file():
-        path = p
-    else:
-        path = scenarios_dir(root) / f"{ref}.yaml"
-        if not path.is_file():
-            raise UnknownNameError("scenario", str(ref), scenario_names(root), field="--scenario")
+    path = named_yaml(ref, scenarios_dir(root), "scenario")
     m = load_model(path, ScenarioManifest)
     if path.stem != m.id:
         raise ManifestError(f"id '{m.id}' differs from the file name '{path.stem}'", path=path, field="id")
