@@ -1,10 +1,15 @@
-"""Certified grasps for one (object, context, scale) cell: automatic seeds, then a perturbation walk.
+"""Certified grasps for one (object, context, scale) cell: seeds, then a perturbation walk.
 
-Seeds come from :mod:`datagen.seed_search`. The perturbation walk (paper 4.3) picks a grasp from
-the pool, moves one or two of its contacts to random surface samples within
-``perturb_radius_m``, and re-certifies (wrench closure, IK warm-started from the parent's joints,
-kinematic check in context); an accepted grasp joins the dataset and the pool. It repeats until
-the target count or the attempt cap.
+Seeds: when the stage hands the cell grasps of the same object at the same scale certified in
+another context (the table cell, see :mod:`datagen.stage`), those that also pass in this context
+are the seeds (the paper defines seeds per object, by hand, and reuses them in every context; a
+grasp from the open side of a box on the table often survives a wall or a shelf). Only when none
+survives does the automatic search of :mod:`datagen.seed_search` run.
+
+The perturbation walk (paper 4.3) picks a grasp from the pool, moves one or two of its contacts
+to random surface samples within ``perturb_radius_m``, and re-certifies (wrench closure, IK
+warm-started from the parent's joints, kinematic check in context); an accepted grasp joins the
+dataset and the pool. It repeats until the target count or the attempt cap.
 """
 
 from __future__ import annotations
@@ -54,14 +59,52 @@ def perturb(cell: PreparedCell, parents: np.ndarray, radius: float, max_fingers:
     return out
 
 
+TRANSFER_MAX = 64
+"""Grasps of the source cell tried as seeds of another context (evenly spread over its dataset)."""
+
+
+def transferred_seeds(cell: PreparedCell, source, n_max: int = TRANSFER_MAX) -> tuple[list, int]:
+    """(accepted tuples, candidates tried): grasps of ``source`` (object-frame ``contacts``
+    (n, 5, 3), ``hand_q`` (n, nq) and ``object_pose`` (4, 4) or (n, 4, 4) of the same object and scale in
+    another context) re-certified in ``cell``: contacts snapped to this cell's surface samples,
+    the hand carried rigidly from the source pose to this cell's object pose as the IK start."""
+    from pregrasp.feasibility.hand_ik import move_wrist
+
+    n = len(source.contacts)
+    if n == 0:
+        return [], 0
+    pick = np.unique(np.linspace(0, n - 1, min(n, n_max)).round().astype(int))
+    _, idx = cell.tree.query(source.contacts[pick].reshape(-1, 3))
+    idx = idx.reshape(len(pick), 5)
+    clear = cell.clear_of_obstacles[idx].all(1)
+    cell.stats["transfer_occluded"] += int((~clear).sum())
+    if not clear.any():
+        return [], len(pick)
+    poses = np.broadcast_to(np.asarray(source.object_pose, float), (n, 4, 4))  # one per batch or per grasp
+    q0 = np.stack([move_wrist(source.hand_q[k], cell.T @ np.linalg.inv(poses[k])) for k in pick[clear]])
+    out, seen = [], set()
+    for acc in cell.certify(idx[clear], q0):
+        if tuple(acc[0]) not in seen:
+            seen.add(tuple(acc[0]))
+            out.append(acc)
+    return out, len(pick)
+
+
 def generate_cell(object_id: str, context_id: str, scale, n_target: int, max_attempts: int, seed: int,
-                  params: dict, manifests_root: str | None = None) -> GraspBatch:
-    """Certified grasps of one cell (see the module docstring)."""
+                  params: dict, manifests_root: str | None = None, seed_grasps=None) -> GraspBatch:
+    """Certified grasps of one cell (see the module docstring). ``seed_grasps``: grasps of the
+    same object and scale from another context (anything with ``contacts``, ``hand_q`` and
+    ``object_pose`` arrays, e.g. a loaded shard), tried as seeds first."""
     t0 = time.perf_counter()
     dg = params.get("datagen", {})
     cell = PreparedCell(object_id, context_id, scale, seed, params, manifests_root)
     t1 = time.perf_counter()
-    seeds, seed_candidates = find_seeds(cell, int(dg.get("n_seeds", 3)))
+    seeds, seed_candidates = transferred_seeds(cell, seed_grasps) if seed_grasps is not None else ([], 0)
+    cell.stats["transferred"] = len(seeds)
+    seeds = seeds[:n_target]
+    if not seeds:
+        found, tried = find_seeds(cell, int(dg.get("n_seeds", 3)))
+        seeds, seed_candidates = found, seed_candidates + tried
     t2 = time.perf_counter()
     attempts = 0  # the walk's budget; seed candidates are counted apart
     pool = list(seeds)

@@ -2,10 +2,13 @@
 
 A cell is one (object, context, scale) of ``params['datagen']``: objects x contexts x scales.
 Each cell gets its own seed, a hash of the root seed and the cell key, so its grasps do not
-depend on the order of the cells, on which other cells exist, or on the executor backend.
+depend on the order of the cells or on the executor backend. Contexts run one after the other in
+``SEED_ORDER``; a cell first tries, as seeds, the grasps of the same object and scale from the
+contexts already done (and searches its own only when none passes), so it depends on exactly
+those shards, whose array hashes its record names.
 
 Resume: a cell whose shard is on disk, reads back valid, and was made with the same params hash,
-seed and object manifest is not recomputed. Each worker writes its shard as soon as its cell is
+seed, object manifest and seed sources is not recomputed. Each worker writes its shard as soon as its cell is
 done, so an interrupted run keeps every finished cell. A failing cell does not stop the others;
 the stage writes ``dataset.json`` for the cells it has and then raises StageError naming the
 failed ones.
@@ -24,6 +27,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from datagen.dataset import MANIFEST_NAME, SHARDS_DIR, dataset_manifest, write_dataset_manifest
 from datagen.grasp_batch import GraspBatch
@@ -133,6 +138,49 @@ def plan_cells(params: dict, manifests_root: Path | None = None, params_path: st
     return cells
 
 
+SEED_ORDER = ("table", "edge", "shelf", "wall", "slot")
+"""Contexts in the order the stage computes them: a cell takes its seeds from the cells of the
+same object and scale in the contexts before its own (see :mod:`datagen.generation`); the table
+goes first, the most confined contexts last. Contexts not listed come after all of these."""
+
+
+def _rank(context_id: str) -> int:
+    return SEED_ORDER.index(context_id) if context_id in SEED_ORDER else len(SEED_ORDER)
+
+
+def seed_source_keys(cell: Cell, plan: list[Cell]) -> list[str]:
+    """Keys of the planned cells ``cell`` takes seeds from (same object and scale, earlier context)."""
+    r = _rank(cell.context_id)
+    return [c.key for c in plan if c.object_id == cell.object_id and c.scale == cell.scale
+            and _rank(c.context_id) < r]
+
+
+def _seed_source(keys: list[str], have: dict) -> list[dict] | None:
+    """What a dependent cell records of its sources: each source cell holding grasps and the
+    sha256 of its arrays (a regenerated source makes the dependent stale), or None."""
+    src = [{"cell": k, "npz_sha256": have[k]["npz_sha256"]} for k in keys if k in have and have[k]["n_grasps"] > 0]
+    return src or None
+
+
+class SeedGrasps:
+    """Grasps of several shards concatenated: object-frame ``contacts`` (n, 5, 3), ``hand_q``
+    (n, nq) and per-grasp ``object_pose`` (n, 4, 4)."""
+
+    def __init__(self, batches):
+        self.contacts = np.concatenate([b.contacts for b in batches])
+        self.hand_q = np.concatenate([b.hand_q for b in batches])
+        self.object_pose = np.concatenate([np.broadcast_to(b.object_pose, (len(b.contacts), 4, 4))
+                                           for b in batches])
+
+
+def _accepts_seed_grasps(fn: Callable) -> bool:
+    """Whether a generator takes ``seed_grasps`` (a user's own generator need not)."""
+    import inspect
+
+    ps = inspect.signature(fn).parameters
+    return "seed_grasps" in ps or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in ps.values())
+
+
 @dataclass(frozen=True)
 class _CellJob:
     cell: Cell
@@ -141,14 +189,24 @@ class _CellJob:
     shards_dir: str
     manifests_root: str
     generate: Callable
+    seed_source: list[dict] | None = None
 
 
 def _run_cell(job: _CellJob) -> dict:
     """Worker: generate one cell and write its shard; returns the shard's record."""
     c, dg = job.cell, job.params["datagen"]
     t = time.perf_counter()
+    kw = {}
+    if job.seed_source is not None:
+        batches = []
+        for ref in job.seed_source:
+            src = read_shard(Path(job.shards_dir) / ref["cell"])
+            if src.meta["npz_sha256"] != ref["npz_sha256"]:
+                raise StageError(f"cell {c.key}: its seed source {src.key} changed while the stage ran")
+            batches.append(src.batch)
+        kw["seed_grasps"] = SeedGrasps(batches)
     batch = job.generate(c.object_id, c.context_id, c.scale, dg["grasps_per_cell"], dg["max_attempts_per_cell"],
-                         c.seed, job.params, job.manifests_root)
+                         c.seed, job.params, job.manifests_root, **kw)
     if not isinstance(batch, GraspBatch):
         raise StageError(f"cell {c.key}: the generator returned {type(batch).__name__}, not a GraspBatch")
     got = (batch.object_id, batch.context_id)
@@ -157,11 +215,13 @@ def _run_cell(job: _CellJob) -> dict:
     batch.timings_s = {**dict(batch.timings_s or {}), "cell_wall_s": round(time.perf_counter() - t, 6)}
     return write_shard(job.shards_dir, batch, seed=c.seed, params_hash=job.params_hash,
                        extra={"n_target": dg["grasps_per_cell"], "max_attempts": dg["max_attempts_per_cell"],
-                              "object_manifest_sha256": c.manifest_sha256})
+                              "object_manifest_sha256": c.manifest_sha256, "seed_source": job.seed_source})
 
 
-def _current_shard(shards_dir: Path, cell: Cell, phash: str) -> dict | None:
-    """The record of ``cell``'s shard if it is on disk, valid, and made with these inputs."""
+def _current_shard(shards_dir: Path, cell: Cell, phash: str, seed_source: list[dict] | None = None
+                   ) -> dict | None:
+    """The record of ``cell``'s shard if it is on disk, valid, and made with these inputs
+    (including the same seed source, see :func:`_seed_source`)."""
     npz, meta, _ = shard_paths(shards_dir, cell.key)
     if not meta.exists():
         return None
@@ -171,6 +231,8 @@ def _current_shard(shards_dir: Path, cell: Cell, phash: str) -> dict | None:
         return None
     m = s.meta
     if (m["params_hash"], m["seed"], m.get("object_manifest_sha256")) != (phash, cell.seed, cell.manifest_sha256):
+        return None
+    if m.get("seed_source") != seed_source:
         return None
     return m
 
@@ -220,19 +282,31 @@ def run_datagen(params: dict, out: Path, generate: Callable | None = None, manif
     except OSError as exc:
         raise StageError(f"cannot create the output folder ({exc.strerror or exc})", path=out) from None
     shards_dir = out / SHARDS_DIR
-    have = {c.key: m for c in plan if (m := _current_shard(shards_dir, c, phash)) is not None}
-    todo = [c for c in plan if c.key in selected and c.key not in have]
     root = str(ObjectRegistry(manifests_root).folder.parent)
-    jobs = [_CellJob(c, params, phash, str(shards_dir), root, gen) for c in todo]
-    if jobs:
-        (out / MANIFEST_NAME).unlink(missing_ok=True)  # no manifest describes a run that is not finished
-    results = make_executor(params.get("executor")).map(_run_cell, jobs, desc="datagen cells")
+    # one pass per context in SEED_ORDER: each cell may take seeds from the passes before its own
+    use_sources = _accepts_seed_grasps(gen)  # a user's own generator may not take seeds
+    sources = {c.key: seed_source_keys(c, plan) if use_sources else [] for c in plan}
+    have: dict[str, dict] = {}
     failed: dict[str, str] = {}
-    for job, r in zip(jobs, results):
-        if isinstance(r, Failure):
-            failed[job.cell.key] = r.error
-        else:
-            have[job.cell.key] = r
+    todo: list[Cell] = []
+    executor = make_executor(params.get("executor"))
+    for rank in sorted({_rank(c.context_id) for c in plan}):
+        cells_now = [c for c in plan if _rank(c.context_id) == rank]
+        src = {c.key: _seed_source(sources[c.key], have) for c in cells_now}
+        for c in cells_now:
+            if (m := _current_shard(shards_dir, c, phash, src[c.key])) is not None:
+                have[c.key] = m
+        now = [c for c in cells_now if c.key in selected and c.key not in have]
+        todo += now
+        jobs = [_CellJob(c, params, phash, str(shards_dir), root, gen, src[c.key]) for c in now]
+        if jobs:
+            (out / MANIFEST_NAME).unlink(missing_ok=True)  # no manifest describes a run that is not finished
+        ctx = "/".join(sorted({c.context_id for c in now}))
+        for job, r in zip(jobs, executor.map(_run_cell, jobs, desc=f"datagen cells ({ctx})")):
+            if isinstance(r, Failure):
+                failed[job.cell.key] = r.error
+            else:
+                have[job.cell.key] = r
     metas = [have[k] for k in keys if k in have]
     manifest = dataset_manifest(metas, planned=keys, failed=failed, params=params, params_hash=phash,
                                 hand_urdf=str(hand_paths()[0]))

@@ -34,7 +34,7 @@ from plan.motion_config import MotionConfig
 from plan.motion_measures import motion_measures
 from plan.motion_solve import FrameSolution, perturbed, solve_frames
 from plan.motion_targets import FrameTargets, SurfaceProjector, frame_targets
-from pregrasp.feasibility.hand_ik import euler_rxyz, initial_guesses, rxyz_matrix
+from pregrasp.feasibility.hand_ik import euler_rxyz, initial_guesses, move_wrist, rxyz_matrix
 from pregrasp.feasibility.kinematic_check import SceneGeometry
 
 
@@ -66,11 +66,7 @@ class MotionResult:
 def carry(q: np.ndarray, T_from: np.ndarray, T_to: np.ndarray) -> np.ndarray:
     """Configuration ``q`` (nq,) with its wrist moved rigidly along with the object from pose
     ``T_from`` to ``T_to`` (4, 4); finger joints unchanged."""
-    D = T_to @ np.linalg.inv(T_from)
-    out = np.array(q, float)
-    out[:3] = D[:3, :3] @ out[:3] + D[:3, 3]
-    out[3:6] = euler_rxyz(D[:3, :3] @ rxyz_matrix(out[3:6]))
-    return out
+    return move_wrist(q, T_to @ np.linalg.inv(T_from))
 
 
 def interpolate(qa: np.ndarray, qb: np.ndarray, alpha: np.ndarray) -> np.ndarray:

@@ -45,6 +45,15 @@ def rxyz_matrix(angles: np.ndarray) -> np.ndarray:
         np.stack([-ca * sb * cc + sa * sc, ca * sb * sc + sa * cc, ca * cb], -1)], -2)
 
 
+def move_wrist(q: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """Configurations q (..., nq) with the wrist moved by the rigid transform D (4, 4) (world
+    frame: the whole hand moves as if attached to something that moved by D); fingers unchanged."""
+    out = np.array(q, float)
+    out[..., :3] = out[..., :3] @ D[:3, :3].T + D[:3, 3]
+    out[..., 3:6] = euler_rxyz(D[:3, :3] @ rxyz_matrix(out[..., 3:6]))
+    return out
+
+
 def palm_pose_to_wrist_q(position: np.ndarray, R: np.ndarray) -> np.ndarray:
     """The six wrist joints (..., 6) placing the palm frame at ``position`` with rotation ``R``."""
     return np.concatenate([position, euler_rxyz(R)], axis=-1)
