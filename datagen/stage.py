@@ -315,7 +315,7 @@ def run_datagen(params: dict, out: Path, generate: Callable | None = None, manif
         "profile": params.get("profile"),
         "out": str(out),
         "cells_planned": len(plan),
-        "done": [c.key for c in todo if c.key not in failed],
+        "done": [k for k in keys if k in {c.key for c in todo} and k not in failed],  # plan order
         "skipped": [k for k in keys if k in selected and k in have and k not in {c.key for c in todo}],
         "failed": failed,
         "not_selected": [k for k in keys if k not in selected],

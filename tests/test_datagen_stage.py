@@ -175,15 +175,15 @@ def test_resume_recomputes_only_missing_cells(tmp_path, monkeypatch):
     assert called == {keys[1]} and summary["done"] == [keys[1]] and len(summary["skipped"]) == 3
     assert _shard_bytes(out) == ref
 
-    # an interrupted run: Ctrl-C in the third cell (serial order), then a rerun
+    # an interrupted run: Ctrl-C in the third cell (serial order: both table cells, then the walls)
     out = tmp_path / "interrupted"
-    monkeypatch.setenv("FAKE_DATAGEN_INTERRUPT", keys[2])
+    monkeypatch.setenv("FAKE_DATAGEN_INTERRUPT", keys[1])
     with pytest.raises(KeyboardInterrupt):
         _run(_params(), out, tmp_path / "c3", monkeypatch)
-    assert all(read_shard(out / "shards" / k) for k in keys[:2])
-    assert not shard_paths(out / "shards", keys[2])[1].exists() and not (out / "dataset.json").exists()
+    assert all(read_shard(out / "shards" / k) for k in (keys[0], keys[2]))
+    assert not shard_paths(out / "shards", keys[1])[1].exists() and not (out / "dataset.json").exists()
     summary, called = _run(_params(), out, tmp_path / "c4", monkeypatch)
-    assert called == set(keys[2:]) and summary["skipped"] == keys[:2]
+    assert called == {keys[1], keys[3]} and summary["skipped"] == [keys[0], keys[2]]
     assert _shard_bytes(out) == ref
     assert (out / "dataset.json").read_bytes() == (tmp_path / "ref" / "dataset.json").read_bytes()
 
@@ -354,3 +354,46 @@ def test_dvc_declares_datagen_stage():
     assert "data/assets/summary.json" in st["deps"] and "datagen" in st["deps"]
     assert set(st["params"]) == {"profile", "datagen", "profiles", "processing"}
     assert st["outs"] == [{"data/datagen": {"persist": True}}]
+
+
+def seeded_generate(object_id, context_id, scale, n_target, max_attempts, seed, params, manifests_root=None,
+                    seed_grasps=None):
+    """``fake_generate`` (its seed shifted by $FAKE_SALT) that also takes seeds from earlier
+    contexts, and notes how many it was given and their contact sum in ``<key>.seeds``."""
+    salt = int(os.environ.get("FAKE_SALT", "0"))
+    b = fake_generate(object_id, context_id, scale, n_target, max_attempts, seed + salt, params, manifests_root)
+    if seed_grasps is not None:
+        key = cell_key(object_id, context_id, scale)
+        (Path(os.environ["FAKE_DATAGEN_CALLS"]) / f"{key}.seeds").write_text(
+            f"{len(seed_grasps.contacts)} {float(seed_grasps.contacts.sum())!r}")
+    return b
+
+
+def test_later_contexts_take_seeds_from_earlier_ones_and_follow_them(tmp_path, monkeypatch):
+    out, calls = tmp_path / "out", tmp_path / "calls"
+    calls.mkdir()
+    monkeypatch.setenv("FAKE_DATAGEN_CALLS", str(calls))
+    params = _params(objects=["013_apple"], contexts=("wall", "table"))  # listed out of order on purpose
+    run_datagen(params, out, generate=seeded_generate)
+    table, wall = _keys(["013_apple"], ("table", "wall"))
+    t_meta = json.loads(shard_paths(out / "shards", table)[1].read_text())
+    w_meta = json.loads(shard_paths(out / "shards", wall)[1].read_text())
+    assert t_meta["seed_source"] is None  # the table goes first, whatever the params' order
+    assert w_meta["seed_source"] == [{"cell": table, "npz_sha256": t_meta["npz_sha256"]}]
+    given = (calls / f"{wall}.seeds").read_text().split()
+    t = read_shard(shard_paths(out / "shards", table)[0])
+    assert int(given[0]) == len(t.batch.contacts) and float(given[1]) == float(t.batch.contacts.sum())
+    assert not (calls / f"{table}.seeds").exists()
+    # a rerun resumes both; a regenerated source with other grasps makes its dependent stale
+    before = _shard_bytes(out)
+    for f in calls.iterdir():
+        f.unlink()
+    run_datagen(params, out, generate=seeded_generate)
+    assert not any(calls.iterdir()) and _shard_bytes(out) == before
+    for p in shard_paths(out / "shards", table):
+        p.unlink(missing_ok=True)
+    monkeypatch.setenv("FAKE_SALT", "1")
+    run_datagen(params, out, generate=seeded_generate)
+    assert {table, wall} <= {f.name for f in calls.iterdir()}
+    w2 = json.loads(shard_paths(out / "shards", wall)[1].read_text())
+    assert w2["seed_source"][0]["npz_sha256"] != t_meta["npz_sha256"]
