@@ -22,6 +22,8 @@ import numpy as np
 from datagen.cell import PreparedCell
 from datagen.grasp_batch import GraspBatch
 from datagen.seed_search import find_seeds
+from pregrasp.feasibility.kinematic_check import check_grasp
+from pregrasp.feasibility.wrench_batched import wrench_closure_batched
 
 
 def _code_version() -> str:
@@ -82,8 +84,23 @@ def transferred_seeds(cell: PreparedCell, source, n_max: int = TRANSFER_MAX) -> 
         return [], len(pick)
     poses = np.broadcast_to(np.asarray(source.object_pose, float), (n, 4, 4))  # one per batch or per grasp
     q0 = np.stack([move_wrist(source.hand_q[k], cell.T @ np.linalg.inv(poses[k])) for k in pick[clear]])
+    idx = idx[clear]
+    # the carried configuration itself first: a grasp the move leaves valid is kept as it is (a
+    # fresh IK solve from it would pull the pads onto the exact normals and can press them in)
+    c, nrm = cell.pts[idx], cell.nrm[idx]
+    w = wrench_closure_batched(c, nrm, cell.wcfg)
+    p, R = cell.hand.kinematics.forward(q0)
+    err = np.linalg.norm(cell.to_world(c.reshape(-1, 3)).reshape(-1, 5, 3) - p, axis=-1)
+    inward = -cell.to_world(nrm.reshape(-1, 3), vec=True).reshape(-1, 5, 3)
+    ang = np.degrees(np.arccos(np.clip((R[..., :, 2] * inward).sum(-1), -1.0, 1.0)))
+    direct = {j: (idx[j], q0[j], float(w.residual[j]), float(w.margin[j]), float(err[j].max()))
+              for j in range(len(idx))
+              if w.feasible[j] and check_grasp(cell.hand, q0[j], err[j], ang[j], cell.scene, cell.ikcfg) is None}
+    rest = np.array([j for j in range(len(idx)) if j not in direct], dtype=int)
+    solved = cell.certify(idx[rest], q0[rest]) if len(rest) else []
     out, seen = [], set()
-    for acc in cell.certify(idx[clear], q0):
+    position = {tuple(ix): j for j, ix in reversed(list(enumerate(idx)))}  # candidate order
+    for acc in sorted([*direct.values(), *solved], key=lambda a: position[tuple(a[0])]):
         if tuple(acc[0]) not in seen:
             seen.add(tuple(acc[0]))
             out.append(acc)

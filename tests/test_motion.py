@@ -173,3 +173,14 @@ def test_the_final_keyframe_lifts_the_brick(case, reverse):
     r = lift_test(cell.hand, cell.obj, ft.object_pose[-1], cell.ctx.boxes, reverse.solution.q[-1],
                   cell.obj.friction_mu)
     assert r["held"], r
+
+
+def test_grasps_transferred_to_their_own_cell_all_recertify(foam_brick_grasps):
+    """The seed transfer between contexts (datagen.generation.transferred_seeds): snapped to the
+    surface samples and carried by the identity, every certified grasp passes again."""
+    from datagen.generation import transferred_seeds
+
+    cell, b = foam_brick_grasps
+    acc, tried = transferred_seeds(cell, b)
+    assert tried == len(b.contacts) and len(acc) == len(b.contacts)
+    np.testing.assert_allclose(cell.pts[np.stack([a[0] for a in acc])], b.contacts, atol=1e-12)
