@@ -94,11 +94,12 @@ def _run(args) -> int:
         s = run_experiment(m, params, Path(args.out), Path(args.models), Path(args.dataset), seeds=seeds,
                            rows=args.row, cells=args.cell, budget_paths=args.budget_paths)
         ok = sum(bool(r["success"]) for r in s["runs"])
-        print(f"experiment {m.id}: {len(s['runs'])} runs ({s['computed']} computed, {s['resumed']} resumed), "
+        print(f"experiment {m.id}: {len(s['runs'])} runs ({s['computed']} computed, {s['reused']} reused from "
+              f"another experiment, {s['resumed']} resumed), "
               f"{ok} successful, {time.perf_counter() - t0:.1f} s -> {args.out}/{m.id}/")
         for r in s["runs"]:
             print(f"  {r['cell']} seed {r['seed']}: success {r['success']}, r_suc {r['r_suc']}, N_path {r['n_path']}, "
-                  f"{r['wall_time_s']} s{' (resumed)' if r['resumed'] else ''}")
+                  f"{r['wall_time_s']} s{' (resumed)' if r['resumed'] else ''}{' (reused)' if r['reused'] else ''}")
     return 0
 
 

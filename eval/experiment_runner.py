@@ -8,6 +8,11 @@ with the cell's overrides, and the models' own recorded hashes: :func:`plan.stag
 kept as is; every write is atomic, so an interrupted experiment loses no finished run, and a run
 whose settings changed is recomputed.
 
+Reuse: a run that is not finished but has a twin elsewhere under ``OUT`` (another experiment's
+finished run of the same scenario and seed with the same hash: the ``ik_order`` reverse cells
+are the ``main`` runs, the ``ablation`` full cells are ``main``'s plate and food container) is
+copied from it instead of planned again; its metrics name the twin (``reused_from``).
+
 Precedence of the run settings: command line, then the profile's ``eval`` section of
 ``params.yaml`` (``seeds``, ``budget_paths``, ``scenarios``), then the manifest (``seeds``,
 ``budget_paths``), then the profile's ``plan`` section.
@@ -109,6 +114,35 @@ def finished(job: RunJob) -> dict | None:
     return m if isinstance(m, dict) and m.get("plan_hash") == job.extra["plan_hash"] else None
 
 
+def twins(out: Path) -> dict[tuple, Path]:
+    """Finished runs under ``OUT/<experiment>/<cell>/seed<S>/`` by (plan_hash, scenario, seed)."""
+    found: dict[tuple, Path] = {}
+    for p in sorted(Path(out).glob("*/*/seed*/metrics.json")):
+        try:
+            m = json.loads(p.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue
+        if isinstance(m, dict) and m.get("plan_hash") and "reused_from" not in m:
+            found.setdefault((m["plan_hash"], m.get("scenario"), m.get("seed")), p.parent)
+    return found
+
+
+def reuse(job: RunJob, twin: Path, out: Path) -> dict:
+    """Copy the twin run's files into the job's folder (metrics last, with the job's own keys and
+    ``reused_from``: the twin's folder relative to ``OUT``); returns the metrics."""
+    from pregrasp.io.atomic_write import write_bytes
+
+    dst = Path(job.out_dir)
+    dst.mkdir(parents=True, exist_ok=True)
+    for f in sorted(twin.iterdir()):
+        if f.is_file() and f.name != "metrics.json" and not f.name.startswith("."):
+            write_bytes(dst / f.name, f.read_bytes())
+    m = json.loads((twin / "metrics.json").read_text()) | job.extra
+    m["reused_from"] = twin.relative_to(out).as_posix()
+    write_json(dst / "metrics.json", m)
+    return m
+
+
 def plan_job(job: RunJob) -> dict:
     """The real run function: :func:`plan.stage.run_one` (planner, or baseline for baseline cells)."""
     from plan.stage import run_one
@@ -137,6 +171,13 @@ def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models
     started, t0 = now_iso(), time.perf_counter()
     jobs = expand(manifest, params, out, models, dataset, seeds, rows, cells, budget_paths)
     done = {j.out_dir: m for j in jobs if (m := finished(j)) is not None}
+    have = twins(out)
+    reused = set()
+    for j in jobs:
+        twin = have.get((j.extra["plan_hash"], j.scenario, j.seed))
+        if j.out_dir not in done and twin is not None and twin != Path(j.out_dir):
+            done[j.out_dir] = reuse(j, twin, Path(out))
+            reused.add(j.out_dir)
     todo = [j for j in jobs if j.out_dir not in done]
     executor = make_executor(params.get("executor"))
     results = executor.map(run_fn, todo, desc=f"{manifest.id} runs")
@@ -147,11 +188,13 @@ def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models
         else:
             done[j.out_dir] = m
     computed = {j.out_dir for j in todo}
-    runs = [{"cell": j.cell, "seed": j.seed, "resumed": j.out_dir not in computed}
+    runs = [{"cell": j.cell, "seed": j.seed, "resumed": j.out_dir not in computed and j.out_dir not in reused,
+             "reused": j.out_dir in reused}
             | {k: done[j.out_dir].get(k) for k in ("scenario", "success", "r_suc", "n_path", "wall_time_s")}
             for j in jobs if j.out_dir in done]
     summary = {"experiment": manifest.id, "profile": params.get("profile"), "runs": runs, "failed": failed,
-               "computed": len(todo) - len(failed), "resumed": len(jobs) - len(todo)}
+               "computed": len(todo) - len(failed), "reused": len(reused),
+               "resumed": len(jobs) - len(todo) - len(reused)}
     write_json(Path(out) / manifest.id / "summary.json", summary)
     folder = Path(out) / manifest.id
     cfg = params.get("executor") or {}

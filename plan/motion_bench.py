@@ -79,7 +79,8 @@ def _bench(args) -> int:
         if inputs is None:
             print(f"{d}: no completion stored, skipped")
             continue
-        scene = load_scene(m["scenario"], params)
+        scale = (m.get("overrides") or {}).get("object_scale")  # an experiment cell's scale, if any
+        scene = load_scene(m["scenario"], params, scale=scale)
         radius = float(params["plan"]["fingertip"]["radius_m"])
         cases.append((f"{m['scenario']}/seed{m['seed']}", scene.obj, scene.boxes, inputs, radius, params,
                       m.get("wall_time_s")))

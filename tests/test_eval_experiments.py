@@ -307,3 +307,22 @@ def test_resume_real_baseline_runs(tmp_path):
     a, b = (json.loads((tmp_path / "baseline" / "food_container" / "seed1" / "metrics.json").read_text()),
             json.loads(before[tmp_path / "baseline" / "food_container" / "seed1" / "metrics.json"][0]))
     assert (a["success"], a["r_suc"], a["paths"][0]["nodes"]) == (b["success"], b["r_suc"], b["paths"][0]["nodes"])
+
+
+def test_a_run_with_a_twin_in_another_experiment_is_copied_not_planned(tmp_path):
+    main, abl = load_experiment("main")[1], load_experiment("ablation")[1]
+    run_experiment(main, PARAMS, tmp_path, tmp_path / "models", tmp_path / "ds", seeds=[0], cells="plate",
+                   run_fn=stub_run)
+    s = run_experiment(abl, PARAMS, tmp_path, tmp_path / "models", tmp_path / "ds", seeds=[0],
+                       cells="plate-full,plate-no_sdf", run_fn=stub_run)
+    assert (s["computed"], s["reused"], s["resumed"]) == (1, 1, 0)
+    full, no_sdf = tmp_path / "ablation" / "plate-full" / "seed0", tmp_path / "ablation" / "plate-no_sdf" / "seed0"
+    assert (full / "trajectory.npz").read_bytes() == b"plate/0"  # the main run's files, not a new run
+    assert (no_sdf / "trajectory.npz").read_bytes() == b"plate-no_sdf/0"  # another variant: planned
+    m = json.loads((full / "metrics.json").read_text())
+    assert m["reused_from"] == "main/plate/seed0" and m["experiment"] == "ablation" and m["cell"] == "plate-full"
+    job = expand(abl, PARAMS, tmp_path, tmp_path / "models", tmp_path / "ds", seeds=[0], cells="plate-full")[0]
+    assert finished(job) is not None  # and a rerun keeps it
+    s = run_experiment(abl, PARAMS, tmp_path, tmp_path / "models", tmp_path / "ds", seeds=[0],
+                       cells="plate-full,plate-no_sdf", run_fn=stub_run)
+    assert (s["computed"], s["reused"], s["resumed"]) == (0, 0, 2)
