@@ -200,7 +200,7 @@ def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models
     cfg = params.get("executor") or {}
     write_json(folder / RUN_SUMMARY, run_record(manifest.id, started, time.perf_counter() - t0, summary["computed"],
                                                 summary["resumed"], len(failed), cfg.get("backend", "local"),
-                                                _workers(executor, cfg), read_run_summary(folder)))
+                                                _workers(executor, cfg), read_run_summary(folder), len(reused)))
     if failed:
         raise StageError(f"{len(failed)} runs of experiment '{manifest.id}' failed: "
                          + "; ".join(f"{k}: {e}" for k, e in failed.items()))

@@ -68,11 +68,12 @@ def read_run_summary(exp_dir: str | Path) -> dict | None:
 
 
 def run_record(experiment: str, started: str, elapsed_s: float, computed: int, resumed: int, failed: int,
-               backend: str, workers: int | None, previous: dict | None) -> dict:
+               backend: str, workers: int | None, previous: dict | None, reused: int = 0) -> dict:
     """The ``run_summary.json`` of an invocation (module doc); ``previous``: the file's earlier
     content, whose invocations are kept."""
     this = {"started": started, "finished": now_iso(), "elapsed_s": round(float(elapsed_s), 3), "computed": computed,
-            "resumed": resumed, "failed": failed, "backend": backend, "workers": workers, "hardware": hardware()}
+            "reused": reused, "resumed": resumed, "failed": failed, "backend": backend, "workers": workers,
+            "hardware": hardware()}
     before = list((previous or {}).get("invocations") or [])
     invocations = before + [this]
     return {"experiment": experiment, **this, "invocations": invocations,
@@ -91,6 +92,10 @@ def experiment_timing(runs: list[dict], summary: dict | None) -> dict:
     stages = {k: sum(float((r.get("timings_s") or {}).get(k) or 0.0) for r in runs) for k in stage_keys(runs)}
     s = summary or {}
     elapsed = s.get("elapsed_s_total", s.get("elapsed_s"))
+    inv = [i for i in (s.get("invocations") or [s]) if "computed" in i]
+    made = sum(int(i["computed"]) + int(i.get("reused") or 0) for i in inv)
+    if elapsed is not None and inv and made < len(runs):
+        elapsed = None  # some runs were made by invocations that left no record: the elapsed time is partial
     return {"runs": len(runs), "wall_s": sum(float(r.get("wall_time_s") or 0.0) for r in runs), "stages_s": stages,
             "elapsed_s": None if elapsed is None else float(elapsed), "workers": s.get("workers"),
             "hardware": s.get("hardware")}

@@ -326,3 +326,13 @@ def test_a_run_with_a_twin_in_another_experiment_is_copied_not_planned(tmp_path)
     s = run_experiment(abl, PARAMS, tmp_path, tmp_path / "models", tmp_path / "ds", seeds=[0],
                        cells="plate-full,plate-no_sdf", run_fn=stub_run)
     assert (s["computed"], s["reused"], s["resumed"]) == (0, 0, 2)
+
+
+def test_elapsed_time_counts_only_when_the_record_covers_every_run():
+    from eval.run_timing import experiment_timing
+
+    runs = [{"wall_time_s": 10.0}, {"wall_time_s": 12.0}]
+    partial = {"elapsed_s_total": 5.0, "invocations": [{"elapsed_s": 5.0, "computed": 0, "reused": 0}]}
+    whole = {"elapsed_s_total": 15.0, "invocations": [{"elapsed_s": 15.0, "computed": 1, "reused": 1}]}
+    assert experiment_timing(runs, partial)["elapsed_s"] is None  # made by an unrecorded invocation
+    assert experiment_timing(runs, whole)["elapsed_s"] == 15.0
