@@ -113,11 +113,17 @@ def timing_markdown(runs: dict[str, list[dict]], summaries: dict[str, dict | Non
     lines = [f"- report rendered on: {here}"]
     for hw, names in ran_on.items():
         lines.append(f"- runs of {', '.join(f'`{n}`' for n in names)} computed on: {hw}")
-    whole = sum(x["elapsed_s"] if x["elapsed_s"] is not None else x["wall_s"] for x in t.values())
     measured = all(x["elapsed_s"] is not None for x in t.values())
-    how = ("the runner's elapsed time" if measured else
-           "the runner's elapsed time where recorded, else the sum of the runs' wall time")
-    lines.append(f"- whole run: **{whole:.1f} s** ({whole / 3600:.2f} h) of wall time, {how}")
+    if measured:
+        whole = sum(x["elapsed_s"] for x in t.values())
+        lines.append(f"- whole run: **{whole:.1f} s** ({whole / 3600:.2f} h) of wall time, the runner's elapsed time")
+    else:  # a sum of overlapping (and reused) runs' times is no wall time: say what is known
+        missing = [n for n, x in t.items() if x["elapsed_s"] is None]
+        known = sum(x["elapsed_s"] for x in t.values() if x["elapsed_s"] is not None)
+        whole = known
+        lines.append(f"- whole run: not recorded in full: the runner timed {known:.1f} s; "
+                     f"{', '.join(f'`{n}`' for n in missing)} ran (at least partly) without a record of their "
+                     "elapsed time, see the sum of their runs' wall time below (worker time, overlapping)")
     head = ["experiment", "runs", "workers", "elapsed s (runner)", "sum of runs' wall s"] + [f"{k} s" for k in keys]
     rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for n, x in t.items():

@@ -334,13 +334,14 @@ def test_tables_report_html_plots_timing_and_hand_joints(tmp_path):
     assert ("| bookshelf | 3 | 3 | 0.500 (0.100) | 0.917 (0.058) | -0.417 | 2.000 (1.000) | 1.667 (1.155) | "
             "+0.333 |") in md
     assert "| ruler | 2 | 0 | NA | 0.817 (0.144) | NA | NA |" in md
-    # timing: main from its run summary, the others from their runs (20 s each); stages summed over runs
+    # timing: main from its run summary, the others without one; stages summed over runs
     hw = f"{os.cpu_count()} CPUs"
     assert hw in text and "Python 3." in text
     assert "| main | 5 | 2 | 123.4 | 100.0 | 5.0 | 50.0 | 2.5 | 10.0 |" in md
     assert "| scale | 3 | - | - | 60.0 | 3.0 | 30.0 | 1.5 | 6.0 |" in md
-    others = (3 + 3 + 4 + 2) * 20.0
-    assert f"whole run: **{123.4 + others:.1f} s**" in md and "| **all** | 17 | - | - | 340.0 |" in md
+    # no whole-run figure from overlapping runs' times: only what the runner timed, and who is missing
+    assert "whole run: not recorded in full: the runner timed 123.4 s; `ablation`, `baseline`" in md
+    assert "| **all** | 17 | - | - | 340.0 |" in md
     # the hand joints: one message per frame, exactly the motion.npz rows, the metrics untouched
     hands = read_hand_trajectories(out / "main.mcap")
     assert sorted(hands) == ["/bookshelf/seed0", "/ruler/seed1"]
