@@ -63,6 +63,20 @@ class MotionResult:
                 "keyframe_init": self.keyframe_init}
 
 
+def motion_grasp(completions: np.ndarray, feasible: np.ndarray, hand_q: np.ndarray | None,
+                 contacting: np.ndarray | None = None) -> dict:
+    """The last frame's grasp among a plan's completions (P, 5, 3) object frame: the first
+    feasible one (with its certified ``hand_q`` (nq,)), else the first one, uncertified. Returns
+    the ``grasp_obj`` / ``grasp_contacting`` / ``grasp_q`` arguments of :func:`synthesize_motion`;
+    ``contacting`` (5,) defaults to the fingers the completion places (non-zero rows)."""
+    feas = np.asarray(feasible, bool)
+    k = int(np.argmax(feas)) if feas.any() else 0
+    g = completions[k]
+    q = None if hand_q is None or not np.isfinite(hand_q).all() else np.asarray(hand_q, float)
+    return {"grasp_obj": g, "grasp_contacting": np.abs(g).sum(-1) > 0 if contacting is None else contacting,
+            "grasp_q": q}
+
+
 def carry(q: np.ndarray, T_from: np.ndarray, T_to: np.ndarray) -> np.ndarray:
     """Configuration ``q`` (nq,) with its wrist moved rigidly along with the object from pose
     ``T_from`` to ``T_to`` (4, 4); finger joints unchanged."""
@@ -163,4 +177,4 @@ def synthesize_motion(hand, obj, boxes, record: dict, stage_starts: np.ndarray, 
     return res
 
 
-__all__ = ["MotionResult", "carry", "interpolate", "synthesize_motion"]
+__all__ = ["MotionResult", "carry", "interpolate", "motion_grasp", "synthesize_motion"]

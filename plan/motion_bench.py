@@ -21,14 +21,13 @@ ORDER_MEASURES = ("max_tip_error_m", "max_palm_angle_change_deg", "joint_velocit
 def motion_inputs(traj: dict) -> dict | None:
     """The keyword arguments of :func:`plan.motion.synthesize_motion` that a stored trajectory
     (trajectory.npz, see :mod:`plan.run_output`) holds, or None when it has no completion."""
+    from plan.motion import motion_grasp
+
     comp = traj.get("completions")
     if comp is None or len(comp) == 0:
         return None
-    feas = np.asarray(traj["feasible"], bool)
-    k = int(np.argmax(feas)) if feas.any() else 0
-    q = np.asarray(traj["hand_q"], float)
-    return {"record": traj, "stage_starts": np.asarray(traj["stage_boundaries"]), "grasp_obj": comp[k],
-            "grasp_contacting": np.abs(comp[k]).sum(-1) > 0, "grasp_q": q if np.isfinite(q).all() else None}
+    return {"record": traj, "stage_starts": np.asarray(traj["stage_boundaries"]),
+            **motion_grasp(comp, traj["feasible"], np.asarray(traj["hand_q"], float))}
 
 
 def constructed_case():

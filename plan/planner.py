@@ -109,14 +109,14 @@ def hand_motion(scene, chosen: PathOutcome | None, pc: dict, tip_radius_m: float
     cfg = MotionConfig.from_dict(pc.get("motion"))
     if not cfg.enabled or chosen is None or chosen.final_mode is None or chosen.completions is None:
         return None
-    from plan.motion import synthesize_motion
+    from plan.motion import motion_grasp, synthesize_motion
+    from plan.rollout import stage_starts
     from pregrasp.hand.hand_model import load_hand
 
-    k = int(np.argmax(chosen.feasible)) if chosen.feasible.any() else 0
     rec = chosen.rollout.record
-    starts = np.array([int(np.argmax(rec["stage"] == i)) for i in range(len(chosen.nodes))])
-    return synthesize_motion(load_hand(), scene.obj, scene.boxes, rec, starts, chosen.completions[k],
-                             ACTIVE[chosen.final_mode], chosen.hand_q, tip_radius_m, cfg)
+    grasp = motion_grasp(chosen.completions, chosen.feasible, chosen.hand_q, ACTIVE[chosen.final_mode])
+    return synthesize_motion(load_hand(), scene.obj, scene.boxes, rec, stage_starts(rec["stage"], len(chosen.nodes)),
+                             tip_radius_m=tip_radius_m, cfg=cfg, **grasp)
 
 
 def scene_graph(scene, sf, top_percent: float, seed: int):

@@ -66,6 +66,11 @@ def knot_offsets(knots: np.ndarray, steps: int) -> np.ndarray:
     return np.swapaxes(knots[:, lo] * (1 - frac.transpose(1, 0, 2)) + knots[:, lo + 1] * frac.transpose(1, 0, 2), 0, 1)
 
 
+def stage_starts(stage: np.ndarray, n_stages: int) -> np.ndarray:
+    """(N,) first step of each stage, from a recorded per-step stage index (T,)."""
+    return np.array([int(np.argmax(np.asarray(stage) == i)) for i in range(n_stages)])
+
+
 @dataclass
 class Controls:
     """Decision variables of one rollout (N stages, K knots)."""

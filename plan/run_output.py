@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from plan.rollout import stage_starts
 from pregrasp.io.atomic_write import write_bytes, write_json
 
 
@@ -55,10 +56,9 @@ def write_run(out: Path, result, params: dict) -> dict:
     chosen = next((o for o in result.outcomes if o.r_suc > 0), result.outcomes[-1] if result.outcomes else None)
     if chosen is not None:
         rec = chosen.rollout.record
-        stages = rec["stage"]
         arrays = {k: rec[k] for k in ("object_pose", "tips", "targets", "active", "forces", "stage")}
         arrays.update({
-            "stage_boundaries": np.array([int(np.argmax(stages == i)) for i in range(len(chosen.nodes))]),
+            "stage_boundaries": stage_starts(rec["stage"], len(chosen.nodes)),
             "path_nodes": chosen.nodes, "final_contacts": chosen.rollout.final_contacts,
             "completions": chosen.completions if chosen.completions is not None else np.zeros((0, 5, 3)),
             "feasible": chosen.feasible, "hand_q": chosen.hand_q if chosen.hand_q is not None else np.full(28, np.nan),
