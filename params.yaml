@@ -58,6 +58,7 @@ train:
     hidden: [256, 256]
     kl_weight: 0.01
     tip_weight: 10.0
+    predict_absent: true  # also predict the absent one of thumb/index: g_phi outputs all five (train/cvae.py)
     lr: 0.001
     batch: 64
     epochs: 40
@@ -66,13 +67,18 @@ train:
     samples: 20                         # completions per condition (paper: 20)
     eval_grasps_per_cell: 4
     eval_max_grasps: 60                 # per split, drawn at random from those
-    check_restarts: 8                   # IK starts per completion check
+    check_restarts: 16                  # IK starts per completion check
+  completion_check:       # how completions are certified (train/completion.py): metrics, labels, planner
+    candidates: 16        # IK restarts, closest first, that get the collision checks (all of them here)
+    exposed: true         # project fingertips onto the surface clear of obstacles only
+    refine: false         # slide predicted fingers to where the hand reaches first (datagen/grasp_refine.py)
   labels:
+    closure: any3         # a label counts completions the planner would accept (paper 4.2: any 3 fingers)
     per_cell: 12          # labelled (thumb, index) conditions per context cell
     completions: 20       # P of the paper
     from_dataset: 0.5     # fraction of conditions taken from dataset grasps (rest: random surface points)
     free_context: true    # also label every (object, scale) with no environment (the s_n input)
-    check_restarts: 8
+    check_restarts: 16
   pretrain:
     queries_per_cloud: 64
     clouds_per_context: 4   # point subsets (and query sets) per object, scale and context
@@ -99,7 +105,7 @@ plan:
   steps_per_stage: 50   # physics steps per stage at 250 Hz
   knots: 7              # K control changes per stage per finger
   completions: 20       # latent samples of the generator (paper: 20)
-  check_restarts: 8
+  check_restarts: 16
   diversity: false      # true: keep going after the first success and report every distinct one
   fingertip: {radius_m: 0.01, mass_kg: 0.03, k_N_per_m: 50.0, damping_N_s_per_m: 2.0, force_cap_N: 20.0}
   mppi: {samples: 64, iterations: 5, temperature: 5.0, noise_m: 0.03, bary_noise: 0.7, press_m: 0.04,
@@ -153,10 +159,10 @@ profiles:
                 040_large_marker, 055_baseball, 056_tennis_ball, 061_foam_brick, 077_rubiks_cube]
       contexts: [table, wall, slot, edge, shelf]
       scales: [[1.0, 1.0, 1.0], [0.75, 0.75, 0.75], [0.5, 1.0, 1.0], [1.0, 0.5, 1.0], [1.0, 1.0, 0.5]]
-      grasps_per_cell: 150
+      grasps_per_cell: 160
     train:                # sized for 2 cores (timings in the training note)
       cvae: {batch: 512, epochs: 20, eval_grasps_per_cell: 1, holdout_objects: [036_wood_block, 017_orange]}
-      labels: {per_cell: 6}
+      labels: {per_cell: 10}
       pretrain: {batch: 32, epochs: 20, clouds_per_context: 2}
       score: {batch: 128, epochs: 40}
     eval:

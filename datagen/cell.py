@@ -74,6 +74,15 @@ class PreparedCell:
         self.center = self.obj.vertices.mean(0)
         self.stats: Counter = Counter()
 
+    @property
+    def exposed(self) -> tuple[cKDTree, np.ndarray]:
+        """Tree over the surface samples clear of obstacles (where a pad can press), and their
+        indices into ``pts``; built on first use."""
+        if getattr(self, "_exposed", None) is None:
+            ok = np.flatnonzero(self.clear_of_obstacles)
+            self._exposed = (cKDTree(self.pts[ok] if len(ok) else self.pts[:1] + np.inf), ok)
+        return self._exposed
+
     def to_world(self, p: np.ndarray, vec: bool = False) -> np.ndarray:
         R, t = self.T[:3, :3], self.T[:3, 3]
         return p @ R.T if vec else p @ R.T + t

@@ -39,10 +39,17 @@ class CheckResult:
     hand_q: np.ndarray  # (K, nq) the certified configuration (zeros when infeasible)
 
 
-def project(cell: PreparedCell, points_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest surface samples of object-frame points (..., 3): (indices (...), distances (...))."""
+def project(cell: PreparedCell, points_obj: np.ndarray, exposed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest surface samples of object-frame points (..., 3): (indices (...), distances (...)).
+    ``exposed``: only among the samples clear of obstacles (a face lying on the table is no
+    candidate; :attr:`PreparedCell.exposed`)."""
     pts = np.asarray(points_obj, float)
-    d, idx = cell.tree.query(pts.reshape(-1, 3))
+    if exposed:
+        tree, ok = cell.exposed
+        d, j = tree.query(pts.reshape(-1, 3))
+        idx = ok[np.minimum(j, max(len(ok) - 1, 0))] if len(ok) else np.zeros(len(j), int)
+    else:
+        d, idx = cell.tree.query(pts.reshape(-1, 3))
     return idx.reshape(pts.shape[:-1]), d.reshape(pts.shape[:-1])
 
 
@@ -80,19 +87,41 @@ def opposition_guesses(hand, contacts_w: np.ndarray, normals_w: np.ndarray, acti
     return q
 
 
+def ik_starts(cell: PreparedCell, contacts_obj: np.ndarray, contacts_w: np.ndarray, normals_w: np.ndarray,
+              active: np.ndarray, restarts: int, rng: np.random.Generator, library=None,
+              q_init: np.ndarray | None = None) -> np.ndarray:
+    """``restarts`` IK starts (restarts, nq) for one grasp ((5, 3) contacts in the object and world
+    frames, outward world normals, ``active`` (5,)): ``q_init`` if given, up to half from the
+    library's nearest grasps, the rest opposition and random palm placements (2 : 1)."""
+    nq = cell.hand.nq
+    lib = np.zeros((0, nq)) if library is None else library.warm_starts(
+        contacts_obj, active, cell.T, restarts // 2, cell.manifest.id)
+    own = np.zeros((0, nq)) if q_init is None else np.asarray(q_init, float).reshape(1, nq)
+    rest = restarts - len(lib) - len(own)
+    opp = opposition_guesses(cell.hand, contacts_w, normals_w, active, rest - rest // 3, rng)
+    return np.concatenate([own, lib, opp, initial_guesses(cell.hand, contacts_w[active], normals_w[active],
+                                                          rest // 3, rng)])
+
+
 def check_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.ndarray | None = None,
-                 restarts: int = 8, seed: int = 0, library=None, closure: str = "all") -> CheckResult:
+                 restarts: int = 8, seed: int = 0, library=None, closure: str = "all",
+                 q_init: np.ndarray | None = None, candidates: int = 3, exposed: bool = False) -> CheckResult:
     """Certify K proposed grasps of ``cell``: fingertips (K, 5, 3) object frame, metres, ordered
     thumb..little; ``active`` (K, 5) bool marks the contacting fingers (default all).
 
     ``library``: a :class:`~datagen.grasp_library.GraspLibrary`; when given, half the IK restarts
     start from its nearest grasps, the rest from opposition and random palm placements.
     ``closure``: ``"all"`` (the contacting fingers together are in wrench closure) or ``"any3"``
-    (some three of them are: the planner's rule, paper 4.2)."""
+    (some three of them are: the planner's rule, paper 4.2).
+    ``q_init`` (K, nq): one extra IK start per grasp (a refined configuration,
+    :mod:`datagen.grasp_refine`), taking the place of one opposition guess.
+    ``candidates``: how many restarts, closest first, get the collision checks.
+    ``exposed``: project the fingertips onto the surface clear of obstacles only (see
+    :func:`project`), instead of onto the nearest sample, which may lie on an occluded face."""
     tips = np.asarray(fingertips_obj, float)
     K = len(tips)
     active = np.ones((K, 5), bool) if active is None else np.asarray(active, bool)
-    idx, _ = project(cell, tips)
+    idx, _ = project(cell, tips, exposed)
     idx = np.where(active, idx, -1)
     reason = np.full(K, "", dtype=object)
     q_out = np.zeros((K, cell.hand.nq))
@@ -134,26 +163,20 @@ def check_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.ndar
     if len(todo):
         tw = cell.to_world(c[todo].reshape(-1, 3)).reshape(-1, 5, 3)
         nw = cell.to_world(n[todo].reshape(-1, 3), vec=True).reshape(-1, 5, 3)
-        starts = []
-        for j, k in enumerate(todo):
-            lib = np.zeros((0, cell.hand.nq)) if library is None else library.warm_starts(
-                c[k], active[k], cell.T, restarts // 2, cell.manifest.id)
-            rest = restarts - len(lib)
-            starts.append(np.concatenate([
-                lib, opposition_guesses(cell.hand, tw[j], nw[j], active[k], rest - rest // 3, rng),
-                initial_guesses(cell.hand, tw[j][active[k]], nw[j][active[k]], rest // 3, rng)]))
-        q0 = np.concatenate(starts)
+        q0 = np.concatenate([ik_starts(cell, c[k], tw[j], nw[j], active[k], restarts, rng, library,
+                                       None if q_init is None else q_init[k]) for j, k in enumerate(todo)])
         rep = np.repeat(np.arange(len(todo)), restarts)
         q, err, ang = solve_ik(cell.hand, tw[rep], -nw[rep], q0, cell.ikcfg, active=active[todo][rep])
         for j, k in enumerate(todo):
-            why = "tip_error"
+            first = None  # the reason of the closest restart, the most telling one
             rows = np.arange(j * restarts, (j + 1) * restarts)
             rows = rows[np.argsort(err[rows].max(1))]
-            for r in rows[:3]:  # the three closest restarts get the (costlier) collision checks
+            for r in rows[:candidates]:  # the closest restarts get the (costlier) collision checks
                 why = check_grasp(cell.hand, q[r], err[r], ang[r], cell.scene, cell.ikcfg)
                 if why is None:
                     q_out[k] = q[r]
                     break
-            reason[k] = "" if why is None else why
+                first = first or why
+            reason[k] = "" if why is None else first
     feasible = reason == ""
     return CheckResult(feasible=feasible, reason=reason.astype(str), contact_idx=idx, hand_q=q_out)

@@ -21,6 +21,7 @@ import numpy as np
 from plan.planner import Models, PathOutcome, PlanResult, complete_in_scene, scene_graph
 from plan.run_output import metrics_of
 from pregrasp.io.atomic_write import write_bytes, write_json
+from train.completion import contact_mask
 
 
 @dataclass(frozen=True)
@@ -57,7 +58,8 @@ def baseline_scene(scene, models: Models, params: dict, seed: int) -> PlanResult
     r_suc = float(feas.mean())
     out = PathOutcome(path=(k,), nodes=pair[None].copy(), path_score=float(g.s_c[k]), cost=0.0, r_suc=r_suc,
                       final_mode=mode, rollout=state, completions=tips, feasible=feas, hand_q=q,
-                      wall_s=time.perf_counter() - t0)
+                      wall_s=time.perf_counter() - t0,
+                      contacts=None if mode is None else contact_mask(models.cvae[mode]))
     result = PlanResult(scenario=scene.manifest.id, seed=seed, success=r_suc > 0, r_suc=r_suc, n_path=1,
                         outcomes=[out],
                         graph_stats={"triangles": len(tri), "nodes_all": len(tri) ** 2, "nodes_kept": len(g.nodes),

@@ -18,7 +18,6 @@ import numpy as np
 
 from datagen.cell import PreparedCell
 from datagen.contexts import ContextGeometry
-from datagen.grasp_check import check_grasps
 from plan.certification import CertificationConfig, certify
 from plan.contact_graph import build_graph, score_nodes
 from plan.fingertip_world import FingertipConfig, FingertipWorld
@@ -26,7 +25,7 @@ from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
 from plan.rollout import MODE_NAMES, PathSimulator
 from train.clouds import object_cloud
-from train.completion import ACTIVE, complete
+from train.completion import CompletionCheck, certify_completions, complete, contact_mask, given_fingers
 
 
 @dataclass
@@ -54,6 +53,7 @@ class PathOutcome:
     feasible: np.ndarray | None = None  # (P,)
     hand_q: np.ndarray | None = None  # (nq,) of the first feasible completion
     wall_s: float = 0.0
+    contacts: np.ndarray | None = None  # (5,) bool: the contacting fingers of the completions
 
 
 @dataclass
@@ -90,12 +90,14 @@ def complete_in_scene(scene, models: Models, rollout, n: int, seed: int, params:
     cloud = object_cloud(scene.obj.points, models.cloud_points, 0)
     c = rollout.final_contacts
     tips = complete(models.cvae[mode], cloud, c[None, 0], c[None, 1], n, seed)[0]
-    act = np.broadcast_to(ACTIVE[mode], (n, 5))
+    act = np.broadcast_to(contact_mask(models.cvae[mode]), (n, 5))
     tips = np.where(act[..., None], tips, 0.0)
     geom = ContextGeometry(context_id=f"scene:{scene.manifest.id}", object_pose=rollout.final_pose,
                            boxes=scene.boxes)
     cell = PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom)
-    res = check_grasps(cell, tips, act, restarts=restarts, seed=seed, library=models.library, closure="any3")
+    res = certify_completions(cell, tips, act, np.broadcast_to(given_fingers(mode), (n, 5)), restarts, seed,
+                              models.library, CompletionCheck.from_dict(params["train"].get("completion_check")),
+                              closure="any3")
     q = res.hand_q[int(np.argmax(res.feasible))] if res.feasible.any() else None
     return mode, tips, res.feasible, q
 
@@ -114,7 +116,7 @@ def hand_motion(scene, chosen: PathOutcome | None, pc: dict, tip_radius_m: float
     from pregrasp.hand.hand_model import load_hand
 
     rec = chosen.rollout.record
-    grasp = motion_grasp(chosen.completions, chosen.feasible, chosen.hand_q, ACTIVE[chosen.final_mode])
+    grasp = motion_grasp(chosen.completions, chosen.feasible, chosen.hand_q, chosen.contacts)
     return synthesize_motion(load_hand(), scene.obj, scene.boxes, rec, stage_starts(rec["stage"], len(chosen.nodes)),
                              tip_radius_m=tip_radius_m, cfg=cfg, **grasp)
 
@@ -162,7 +164,8 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         t_complete += time.perf_counter() - t1
         out = PathOutcome(path=tuple(int(v) for v in path), nodes=pairs, path_score=float(score), cost=cost,
                           r_suc=float(feas.mean()), final_mode=mode, controls=best, rollout=roll, completions=tips,
-                          feasible=feas, hand_q=q, wall_s=time.perf_counter() - tp)
+                          feasible=feas, hand_q=q, wall_s=time.perf_counter() - tp,
+                          contacts=None if mode is None else contact_mask(models.cvae[mode]))
         result.outcomes.append(out)
         if progress:
             progress(k, out)

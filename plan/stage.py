@@ -34,7 +34,8 @@ def plan_hash(params: dict, models_dir: Path) -> str:
         p = Path(models_dir) / sub / "metrics.json"
         ups[sub] = json.loads(p.read_text())["params_hash"] if p.is_file() else None
     plan = {k: v for k, v in params["plan"].items() if k not in ("scenarios", "seeds")}
-    return params_hash({"plan": plan, "models": ups, "datagen_ik": params["datagen"].get("ik")})
+    return params_hash({"plan": plan, "models": ups, "datagen_ik": params["datagen"].get("ik"),
+                        "completion_check": params.get("train", {}).get("completion_check")})
 
 
 def _models(params: dict, models_dir: Path, dataset_dir: Path):

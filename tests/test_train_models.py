@@ -114,6 +114,34 @@ def test_lit_cvae_complete_returns_given_fingers():
     assert torch.allclose(out[:, :, 1], index[:, None].expand(-1, 4, -1))
 
 
+@pytest.mark.parametrize("mode,absent", [("thumb", 1), ("index", 0)])
+def test_lit_cvae_predicts_the_absent_finger(mode, absent):
+    from train.completion import contact_mask
+    from train.cvae import INVALID_TOKEN, predicted_fingers
+    from train.lit_cvae import LitCvae
+
+    assert predicted_fingers(mode, True) == (absent, 2, 3, 4) and predicted_fingers(mode, False) == (2, 3, 4)
+    assert predicted_fingers("both", True) == (2, 3, 4)
+    torch.manual_seed(0)
+    cloud = _cloud(feat=0)[:, :3]
+    thumb, index = cloud[:3], cloud[3:6]
+    on = LitCvae(encoder=SMALL.__dict__ | {}, cvae={"latent": 3, "hidden": [32], "predict_absent": True}, mode=mode,
+                 lr=1e-3, params_hash="x").eval()
+    off = LitCvae(encoder=SMALL.__dict__ | {}, cvae={"latent": 3, "hidden": [32]}, mode=mode, lr=1e-3,
+                  params_hash="x").eval()
+    a, b = on.complete(cloud, thumb, index, 4), off.complete(cloud, thumb, index, 4)
+    given = 1 - absent
+    assert torch.allclose(a[:, :, given], (thumb, index)[given][:, None].expand(-1, 4, -1))
+    assert (a[:, :, absent].abs() < 1.0).all() and (b[:, :, absent] == INVALID_TOKEN).all()
+    assert contact_mask(on).all() and contact_mask(off).tolist() == [absent != 0, absent != 1, True, True, True]
+    # the predicted absent finger is trained: its target enters the loss
+    tips = torch.randn(6, 5, 3) * 0.05
+    on.clouds = cloud[None]
+    loss = on._step((torch.zeros(6, dtype=torch.long), tips), "train")
+    loss.backward()
+    assert on.net.decoder[-1].weight.grad.shape[0] == 12
+
+
 def test_score_variants_see_what_they_should():
     from train.score_net import ScoreNet
 

@@ -139,3 +139,57 @@ def test_add_an_object_and_retrain(tmp_path, hand):
     assert set(s2["variants"]) == {"full", "no_pretrain"}
     m = load_model(tmp_path / "score" / "score_full.ckpt", "score", expect_hash=s2["params_hash"])
     assert m.hparams.variant == "full"
+
+
+def test_exposed_projection_skips_occluded_faces(cell_and_batch):
+    from datagen.grasp_check import check_grasps, project
+
+    cell, b = cell_and_batch
+    hidden = np.flatnonzero(~cell.clear_of_obstacles)
+    assert len(hidden) > 0  # the face the block lies on
+    p = cell.pts[hidden[:20]]
+    near, _ = project(cell, p)
+    assert (~cell.clear_of_obstacles[near]).all()
+    exp, d = project(cell, p, exposed=True)
+    assert cell.clear_of_obstacles[exp].all()
+    clear = cell.pts[cell.clear_of_obstacles]
+    brute = np.linalg.norm(p[:, None] - clear[None], axis=-1).min(1)  # the nearest exposed sample, by brute force
+    assert np.allclose(d, brute)
+    g = b.contacts[:1].copy()
+    g[0, 3] = p[0]  # the ring finger under the block
+    assert check_grasps(cell, g).reason[0] == "occluded_contact"
+    assert check_grasps(cell, g, exposed=True).reason[0] != "occluded_contact"
+
+
+def test_refinement_slides_only_free_fingers_and_its_grasps_certify(cell_and_batch, hand):
+    from datagen.grasp_check import check_grasps, project
+    from datagen.grasp_library import GraspLibrary
+    from datagen.grasp_refine import RefineConfig, refine_grasps
+    from pregrasp.feasibility.wrench_lp import wrench_lp_margin
+
+    cell, b = cell_and_batch
+    lib = GraspLibrary(b.contacts, b.hand_q, np.repeat(b.object_pose[None], len(b), 0))
+    rng = np.random.default_rng(3)
+    props = np.repeat(b.contacts, 4, axis=0)
+    props[:, 2:] += rng.normal(scale=0.012, size=props[:, 2:].shape)  # middle, ring, little off by ~2 cm
+    act = np.ones((len(props), 5), bool)
+    fixed = np.zeros_like(act)
+    fixed[:, :2] = True
+    cfg = RefineConfig(max_slide_m=0.03)
+    r = refine_grasps(cell, props, act, fixed, cfg, restarts=8, seed=0, library=lib)
+    idx0, _ = project(cell, props)
+    assert np.array_equal(r.tips[:, :2], cell.pts[idx0[:, :2]])  # thumb and index never move
+    idx, d = project(cell, r.tips[:, 2:], exposed=True)
+    assert np.allclose(d, 0.0) and cell.clear_of_obstacles[idx].all()  # slid onto exposed samples
+    assert r.slide_m.max() <= cfg.max_slide_m + 0.01  # the bound, plus at most a sample spacing
+    # what refinement promises: a configuration that puts every fingertip on its refined contact
+    p, _ = hand.kinematics.forward(r.q)
+    T = cell.T
+    err = np.linalg.norm(p - (r.tips @ T[:3, :3].T + T[:3, 3]), axis=-1).max(1)
+    assert np.mean(err < 0.002) >= 0.5
+    res = check_grasps(cell, r.tips, act, restarts=8, library=lib, q_init=r.q, candidates=8)
+    for k in np.flatnonzero(res.feasible):  # independently: HiGHS wrench closure, pinocchio fingertips
+        c, n = cell.pts[res.contact_idx[k]], cell.nrm[res.contact_idx[k]]
+        assert wrench_lp_margin(c, n, cell.wcfg.mu) > 1e-6
+        tips = hand.fingertips_pinocchio(res.hand_q[k])
+        assert np.linalg.norm(tips - (c @ T[:3, :3].T + T[:3, 3]), axis=1).max() <= 0.005

@@ -9,15 +9,67 @@ by the hand without collision in the context.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 
 from datagen.cell import PreparedCell
-from datagen.grasp_check import check_grasps
+from datagen.grasp_check import CheckResult, check_grasps
+from datagen.grasp_refine import RefineConfig, refine_grasps
+
+
+@dataclass(frozen=True)
+class CompletionCheck:
+    """``params.yaml: train.completion_check``: how generated completions are certified, the same
+    for the generator's metrics, the score labels and the planner. The defaults are the plain
+    datagen check; they only change how hard the check searches for a certificate (and where a
+    fingertip is projected), never what it certifies."""
+
+    candidates: int = 3
+    """IK restarts, closest first, that get the collision checks."""
+    exposed: bool = False
+    """Project fingertips onto the surface clear of obstacles (:func:`datagen.grasp_check.project`)."""
+    refine: bool = False
+    """Slide the predicted fingers to where the hand reaches first (:mod:`datagen.grasp_refine`)."""
+    refine_rounds: int = 4
+    refine_max_slide_m: float = 0.03
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "CompletionCheck":
+        d = d or {}
+        return cls(**{k: type(getattr(cls, k))(d[k]) for k in cls.__dataclass_fields__ if k in d})
+
+
+def certify_completions(cell: PreparedCell, tips: np.ndarray, active: np.ndarray, fixed: np.ndarray,
+                        restarts: int, seed: int, library=None, check: CompletionCheck = CompletionCheck(),
+                        closure: str = "all") -> CheckResult:
+    """The check of K completions (K, 5, 3) object frame; ``active`` (K, 5) contacting fingers,
+    ``fixed`` (K, 5) the given (conditioning) ones, which refinement never moves."""
+    q0 = None
+    if check.refine:
+        r = refine_grasps(cell, tips, active, fixed, RefineConfig(rounds=check.refine_rounds,
+                                                                  max_slide_m=check.refine_max_slide_m),
+                          restarts=restarts, seed=seed, library=library)
+        tips, q0 = r.tips, r.q
+    return check_grasps(cell, tips, active, restarts=restarts, seed=seed, library=library, closure=closure,
+                        q_init=q0, candidates=check.candidates, exposed=check.exposed)
+
+
+def given_fingers(mode: str) -> np.ndarray:
+    """(5,) bool: the fingers a generator of ``mode`` is conditioned on."""
+    return np.array([mode != "index", mode != "thumb", False, False, False])
 
 ACTIVE = {"thumb": np.array([1, 0, 1, 1, 1], bool), "index": np.array([0, 1, 1, 1, 1], bool),
           "both": np.ones(5, bool)}
-"""The contacting fingers of a completed grasp, per generator mode."""
+"""The contacting fingers of a completed grasp, per generator mode, for generators that do not
+predict the absent finger (``train.cvae.predict_absent: false``); else all five
+(:func:`contact_mask`)."""
+
+
+def contact_mask(model) -> np.ndarray:
+    """(5,) bool: the contacting fingers of ``model``'s completions (a LitCvae)."""
+    return model.contacts.numpy() if hasattr(model, "fingers") else ACTIVE[model.mode]
 
 
 def complete(model, cloud: np.ndarray, thumb: np.ndarray, index: np.ndarray, n: int, seed: int) -> np.ndarray:
@@ -28,14 +80,17 @@ def complete(model, cloud: np.ndarray, thumb: np.ndarray, index: np.ndarray, n: 
 
 
 def feasible_completions(model, cell: PreparedCell, cloud: np.ndarray, thumb: np.ndarray, index: np.ndarray,
-                         n: int, seed: int, library=None, restarts: int = 8) -> np.ndarray:
-    """(B, n) bool: which of ``n`` sampled completions per condition pass the check in ``cell``."""
+                         n: int, seed: int, library=None, restarts: int = 8,
+                         check: CompletionCheck = CompletionCheck(), closure: str = "all") -> np.ndarray:
+    """(B, n) bool: which of ``n`` sampled completions per condition pass the check in ``cell``
+    (``closure``: see :func:`datagen.grasp_check.check_grasps`)."""
     tips = complete(model, cloud, thumb, index, n, seed)
     B = len(tips)
-    active = np.broadcast_to(ACTIVE[model.mode], (B * n, 5))
+    active = np.broadcast_to(contact_mask(model), (B * n, 5))
     tips = tips.reshape(B * n, 5, 3).copy()
     tips[~active] = 0.0  # the token of an absent finger is no position
-    res = check_grasps(cell, tips, active, restarts=restarts, seed=seed, library=library)
+    fixed = np.broadcast_to(given_fingers(model.mode), (B * n, 5))
+    res = certify_completions(cell, tips, active, fixed, restarts, seed, library, check, closure)
     return res.feasible.reshape(B, n)
 
 

@@ -2,7 +2,15 @@
 
 Condition: the object cloud (object frame, xyz only) and the given fingertip(s) as a (6,) vector
 thumb xyz, index xyz, metres, object frame; an absent finger is the invalid token
-[100, 100, 100] (paper 4.2). Target: the middle, ring and little fingertips (9,).
+[100, 100, 100] (paper 4.2). Target: the fingertips the condition does not give, in finger order
+(:func:`predicted_fingers`): the middle, ring and little fingertips, and with
+``predict_absent`` also the absent one of thumb and index.
+
+Why ``predict_absent`` (on in ``params.yaml``): the paper's generator maps (p1, p2, O) to all five
+fingertips (Section 4, g_phi). Predicting only middle, ring and little leaves an index-only
+completion without a thumb; four fingers side by side are almost never in wrench closure, and the
+index-only generator was measured at 0.0 feasible completions on held-out grasps. With the absent
+finger predicted as well, every completion is a five-finger grasp.
 """
 
 from __future__ import annotations
@@ -16,6 +24,14 @@ from train.pointnet2 import EncoderConfig, PointNet2Encoder, mlp
 
 MODES = ("thumb", "index", "both")
 """The three generators: conditioned on the thumb only, the index finger only, or both."""
+
+
+def predicted_fingers(mode: str, predict_absent: bool) -> tuple[int, ...]:
+    """Finger indices (0 thumb .. 4 little) a generator of ``mode`` predicts, in order."""
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
+    absent = {"thumb": (1,), "index": (0,), "both": ()}[mode] if predict_absent else ()
+    return (*absent, 2, 3, 4)
 INVALID_TOKEN = 100.0
 POSITION_SCALE_M = 0.1
 """Positions enter and leave the networks in units of 10 cm (unit-scale inputs train well)."""
@@ -47,6 +63,8 @@ class CvaeConfig:
     hidden: tuple[int, ...] = (256, 256)
     kl_weight: float = 0.01
     tip_weight: float = 10.0
+    predict_absent: bool = False
+    """Also predict the absent one of thumb and index (see the module docstring)."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CvaeConfig":
@@ -58,21 +76,24 @@ class CvaeConfig:
 class GraspCVAE(nn.Module):
     """q(z | O, c, y) and p(y | O, c, z) with a shared PointNet++ cloud encoder."""
 
-    def __init__(self, enc: EncoderConfig, cfg: CvaeConfig):
+    def __init__(self, enc: EncoderConfig, cfg: CvaeConfig, n_out: int = 3):
+        """``n_out`` predicted fingertips (3, or 4 when the absent finger is predicted too)."""
         super().__init__()
         self.cfg = cfg
+        self.n_out = int(n_out)
         self.encoder = PointNet2Encoder(enc, in_feat=0, use_xyz=True)
         f = enc.out_dim
-        self.posterior = mlp([f + 8 + 9, *cfg.hidden, 2 * cfg.latent], last_relu=False)
-        self.decoder = mlp([f + 8 + cfg.latent, *cfg.hidden, 9], last_relu=False)
+        d = 3 * self.n_out
+        self.posterior = mlp([f + 8 + d, *cfg.hidden, 2 * cfg.latent], last_relu=False)
+        self.decoder = mlp([f + 8 + cfg.latent, *cfg.hidden, d], last_relu=False)
 
     def encode_clouds(self, clouds: torch.Tensor) -> torch.Tensor:
         """Cloud features (U, F) for clouds (U, N, 3)."""
         return self.encoder(clouds[..., :3])
 
     def forward(self, feat: torch.Tensor, cond: torch.Tensor, target: torch.Tensor):
-        """Reconstruction (B, 9) metres, mean and log-variance (B, latent) for features (B, F),
-        conditions (B, 6) and targets (B, 9) metres."""
+        """Reconstruction (B, 3 n_out) metres, mean and log-variance (B, latent) for features (B, F),
+        conditions (B, 6) and targets (B, 3 n_out) metres."""
         c = encode_condition(cond)
         mu, logvar = self.posterior(torch.cat([feat, c, target / POSITION_SCALE_M], -1)).chunk(2, -1)
         z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar)
@@ -80,7 +101,8 @@ class GraspCVAE(nn.Module):
 
     def loss(self, recon, target, mu, logvar) -> tuple[torch.Tensor, dict]:
         """tip_weight x squared fingertip error (square metres, summed over the 9 coordinates)
-        + kl_weight x KL(q || N(0, I)), the public implementation's weights in its units.
+        + kl_weight x KL(q || N(0, I)), the public implementation's weights in its units (summed over
+        the predicted coordinates: 9, or 12 with the absent finger).
 
         Measured: with the error in units of POSITION_SCALE_M instead (100 x larger), the KL
         term is too weak, the posterior drifts from the prior, and completions sampled from the
@@ -93,9 +115,9 @@ class GraspCVAE(nn.Module):
     @torch.no_grad()
     def sample(self, feat: torch.Tensor, cond: torch.Tensor, n: int, generator: torch.Generator | None = None
                ) -> torch.Tensor:
-        """``n`` completions (B, n, 3, 3) (middle, ring, little) per condition row, z ~ N(0, I)."""
+        """``n`` completions (B, n, n_out, 3) (the predicted fingers) per condition row, z ~ N(0, I)."""
         B = cond.shape[0]
         z = torch.randn(B, n, self.cfg.latent, generator=generator, dtype=cond.dtype)
         c = encode_condition(cond)
         x = torch.cat([feat[:, None].expand(-1, n, -1), c[:, None].expand(-1, n, -1), z], -1)
-        return (self.decoder(x) * POSITION_SCALE_M).reshape(B, n, 3, 3)
+        return (self.decoder(x) * POSITION_SCALE_M).reshape(B, n, self.n_out, 3)

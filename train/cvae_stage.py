@@ -19,7 +19,7 @@ from datagen.grasp_check import check_grasps
 from datagen.grasp_library import GraspLibrary
 from pregrasp.errors import StageError
 from pregrasp.io.atomic_write import write_json
-from train.completion import dataset_cell, feasible_completions
+from train.completion import CompletionCheck, dataset_cell, feasible_completions
 from train.cvae import MODES
 from train.fitting import make_trainer, save_checkpoint, seed_all
 from train.grasp_split import make_split
@@ -42,6 +42,7 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
     train = split.split == "train"
     library = GraspLibrary(ds.contacts[train], ds.hand_q[train], ds.object_pose[train], ds.object_id[train])
     rng = np.random.default_rng(seed)
+    check = CompletionCheck.from_dict(params["train"].get("completion_check"))
     cells: dict = {}  # a rebuilt cell (surface samples, tree, scene) serves every mode and the recall
 
     def cell_of(key):
@@ -64,7 +65,7 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
                 cell = cell_of(ds.cell_key[i])
                 cloud = split.clouds[split.cloud_idx[i]]
                 f = feasible_completions(models[mode], cell, cloud, split.tips[i, :1], split.tips[i, 1:2],
-                                         int(cc["samples"]), seed + i, library, int(cc["check_restarts"]))
+                                         int(cc["samples"]), seed + i, library, int(cc["check_restarts"]), check)
                 rates.append(float(f.mean()))
             by_mode[mode] = {"rate": round(float(np.mean(rates)), 4) if rates else None, "grasps": len(rates),
                              "checks_per_s": round(len(rates) * int(cc["samples"]) / max(time.perf_counter() - t0,
@@ -72,6 +73,7 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
         ok = [m["rate"] for m in by_mode.values() if m["rate"] is not None]
         # the ceiling the check itself puts on these rates: the held-out grasps as they are
         recall = [bool(check_grasps(cell_of(ds.cell_key[i]), ds.contacts[i:i + 1], restarts=int(cc["check_restarts"]),
+                                    candidates=check.candidates, exposed=check.exposed,
                                     seed=seed + i, library=library).feasible[0]) for i in rows]
         out[which] = {"by_mode": by_mode, "mean": round(float(np.mean(ok)), 4) if ok else None,
                       "check_recall_on_dataset_grasps": round(float(np.mean(recall)), 4) if recall else None}

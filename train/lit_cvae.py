@@ -5,7 +5,7 @@ from __future__ import annotations
 import lightning as L
 import torch
 
-from train.cvae import CvaeConfig, GraspCVAE, condition
+from train.cvae import CvaeConfig, GraspCVAE, condition, predicted_fingers
 from train.pointnet2 import EncoderConfig
 
 
@@ -17,7 +17,9 @@ class LitCvae(L.LightningModule):
         super().__init__()
         self.save_hyperparameters()
         self.mode = mode
-        self.net = GraspCVAE(EncoderConfig.from_dict(encoder), CvaeConfig.from_dict(cvae))
+        cfg = CvaeConfig.from_dict(cvae)
+        self.fingers = predicted_fingers(mode, cfg.predict_absent)
+        self.net = GraspCVAE(EncoderConfig.from_dict(encoder), cfg, n_out=len(self.fingers))
         self.clouds: torch.Tensor | None = None
 
     def _step(self, batch, stage: str):
@@ -25,7 +27,7 @@ class LitCvae(L.LightningModule):
         u, inv = torch.unique(idx, return_inverse=True)
         feat = self.net.encode_clouds(self.clouds[u])[inv]
         cond = condition(tips[:, 0], tips[:, 1], self.mode)
-        target = tips[:, 2:].reshape(len(tips), 9)
+        target = tips[:, list(self.fingers)].reshape(len(tips), -1)
         recon, mu, logvar = self.net(feat, cond, target)
         loss, parts = self.net.loss(recon, target, mu, logvar)
         self.log(f"{stage}_loss", loss, prog_bar=True, on_epoch=True, on_step=False, batch_size=len(tips))
@@ -47,10 +49,19 @@ class LitCvae(L.LightningModule):
     def complete(self, cloud: torch.Tensor, thumb: torch.Tensor, index: torch.Tensor, n: int,
                  generator: torch.Generator | None = None) -> torch.Tensor:
         """``n`` five-finger completions (B, n, 5, 3) for B conditions on one cloud (N, 3): the
-        given thumb/index (B, 3) each (ignored for the absent finger: it is returned as the
-        invalid token) and sampled middle, ring, little. Object frame, metres."""
+        given thumb/index (B, 3) each and the sampled fingers (:attr:`fingers`); an absent finger
+        that is not predicted is returned as the invalid token. Object frame, metres."""
         feat = self.net.encode_clouds(cloud[None].float()).expand(len(thumb), -1)
         cond = condition(thumb.float(), index.float(), self.mode)
-        others = self.net.sample(feat, cond, n, generator)
-        given = cond.reshape(-1, 1, 2, 3).expand(-1, n, -1, -1)
-        return torch.cat([given, others], dim=2)
+        out = torch.cat([cond.reshape(-1, 1, 2, 3).expand(-1, n, -1, -1),
+                         torch.zeros(len(thumb), n, 3, 3, dtype=cond.dtype)], dim=2).clone()
+        out[:, :, list(self.fingers)] = self.net.sample(feat, cond, n, generator)
+        return out
+
+    @property
+    def contacts(self) -> "torch.Tensor":
+        """(5,) bool: the fingers in contact in this generator's completions."""
+        m = torch.zeros(5, dtype=torch.bool)
+        m[list(self.fingers)] = True
+        m[[f for f, given in ((0, self.mode != "index"), (1, self.mode != "thumb")) if given]] = True
+        return m

@@ -94,7 +94,7 @@ def _worker_state(job: _Job):
 def label_cell(job: _Job) -> dict:
     """Worker: label one cell and write its shard; returns its record."""
     from datagen.cell import PreparedCell
-    from train.completion import feasible_completions
+    from train.completion import CompletionCheck, feasible_completions
     from train.object_clouds import ObjectBank
 
     t0 = time.perf_counter()
@@ -119,10 +119,11 @@ def label_cell(job: _Job) -> dict:
             thumb[i], index[i] = cell.pts[eligible[rng.integers(len(eligible), size=2)]]
     labels = np.zeros(n)
     P = int(lc["completions"])
+    check = CompletionCheck.from_dict(job.params["train"].get("completion_check"))
     for i in range(n):
         m = models[MODES[modes[i]]]
         f = feasible_completions(m, cell, cloud, thumb[i:i + 1], index[i:i + 1], P, c.seed + i, lib,
-                                 int(lc["check_restarts"]))
+                                 int(lc["check_restarts"]), check, str(lc.get("closure", "all")))
         labels[i] = f.mean()
     thumb[modes == MODES.index("index")] = INVALID_TOKEN
     index[modes == MODES.index("thumb")] = INVALID_TOKEN

@@ -23,7 +23,10 @@ def train_section(params: dict, params_path=None) -> dict:
 
 def stage_hash(params: dict, *sections: str, upstream: str | None = None) -> str:
     """Hash of ``train.seed``, ``train.cloud_points``, ``train.encoder`` and the named
-    ``train`` sections, plus the hash of what the stage consumed (``upstream``)."""
+    ``train`` sections, plus the hash of what the stage consumed (``upstream``). The stages that
+    certify completions (``cvae``, ``labels``) also hash ``train.completion_check`` when set."""
     tc = params["train"]
+    extra = {"completion_check": tc["completion_check"]} if tc.get("completion_check") is not None and (
+        {"cvae", "labels"} & set(sections)) else {}
     return params_hash({"seed": tc["seed"], "cloud_points": tc["cloud_points"], "encoder": tc["encoder"],
-                        **{s: tc[s] for s in sections}, "upstream": upstream})
+                        **{s: tc[s] for s in sections}, **extra, "upstream": upstream})

@@ -101,7 +101,8 @@ def solve_ik(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarray, cfg:
 
     targets, inward: (N, 5, 3) world-frame contact points and inward unit normals; q0: (N, nq).
     ``active`` (N, 5) bool: fingers that must reach their target (default all); an inactive
-    finger's residual rows are zero, so only the damping moves its joints.
+    finger's residual rows are zero, so only the damping moves its joints. A float array weighs
+    each finger's residual instead (0: inactive).
     ``prior`` (N, nq) with ``prior_weight`` w > 0 adds the residual sqrt(w) (prior - q) (units of
     the joints: rad, m), which keeps a frame of an animation near its neighbours' interpolation.
     Returns q (N, nq), tip errors (N, 5) metres, pad angles (N, 5) degrees (0 for inactive fingers).
