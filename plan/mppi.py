@@ -1,6 +1,10 @@
 """MPPI (Williams et al. 2017) over one contact path: Gaussian noise on the control knots and on
 the barycentric logits, a categorical distribution over each stage's contact mode, weights
-exp(-temperature (J - J_min)) over the rollouts of an iteration.
+exp(-temperature (J - J_min)) over the rollouts of an iteration. With ``normalize`` the costs are
+first divided by their spread in that iteration (median - min: robust to the penalties of invalid
+or lost rollouts, which are an order of magnitude above the score differences): the score's outputs differ by a
+few hundredths between rollouts, and exp(-5 x 0.03) weighs the worst rollout almost like the best,
+so the unnormalised update hardly moves the sampling distribution.
 
 Objective (paper Eq. 3, a cost to minimise): minus the mean score over the stages, each scored by
 f_theta at the object pose at the start of the stage (environment distance and occlusion
@@ -28,11 +32,13 @@ class MppiConfig:
     press_m: float = 0.04
     lost_penalty: float = 0.5
     mode_learning_rate: float = 0.5
+    normalize: bool = False
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "MppiConfig":
         kw = {k: v for k, v in (d or {}).items() if k in cls.__dataclass_fields__}
-        return cls(**{k: (int(v) if k in ("samples", "iterations") else float(v)) for k, v in kw.items()})
+        conv = {"samples": int, "iterations": int, "normalize": bool}
+        return cls(**{k: conv.get(k, float)(v) for k, v in kw.items()})
 
 
 def _softmax(x: np.ndarray, axis=-1) -> np.ndarray:
@@ -57,6 +63,13 @@ def rollout_costs(rollouts, score_fn, scene, cfg: MppiConfig) -> np.ndarray:
     mean = np.array([s[owner == i].mean() for i in range(len(rollouts))])
     lost = np.array([r.lost for r in rollouts], float)
     return -mean + cfg.lost_penalty * lost
+
+
+def rollout_weights(J: np.ndarray, cfg: MppiConfig) -> np.ndarray:
+    """MPPI weights (S,) summing to 1 for the costs J (S,) of one iteration (module docstring)."""
+    spread = (np.median(J) - J.min()) if cfg.normalize else 1.0
+    w = np.exp(-cfg.temperature * (J - J.min()) / max(spread, 1e-9))
+    return w / w.sum()
 
 
 def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, rng: np.random.Generator):
@@ -85,8 +98,7 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
         k = int(np.argmin(J))
         if J[k] < best_cost:
             best, best_cost = ctrls[k], float(J[k])
-        w = np.exp(-cfg.temperature * (J - J.min()))
-        w /= w.sum()
+        w = rollout_weights(J, cfg)
         mean_knots = np.einsum("s,s...->...", w, kn)
         mean_logits = np.einsum("s,s...->...", w, lg)
         onehot = np.eye(3)[modes]  # (S, N, 3)
@@ -95,4 +107,4 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
     return best, best_cost, np.asarray(history)
 
 
-__all__ = ["MODE_ACTIVE", "MppiConfig", "optimize", "rollout_costs"]
+__all__ = ["MODE_ACTIVE", "MppiConfig", "optimize", "rollout_costs", "rollout_weights"]

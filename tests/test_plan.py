@@ -227,3 +227,16 @@ def test_reach_gate_zeroes_only_pairs_wider_than_the_dataset_allows():
     s = ScoreFunction(Model(), 16, reach_m=reach).scores(feat, conds)
     np.testing.assert_allclose(s, [0.7, 0.0, 0.7, 0.7])  # only the 12 cm pair is out of reach
     np.testing.assert_allclose(ScoreFunction(Model(), 16).scores(feat, conds), 0.7)  # no gate: unchanged
+
+
+def test_normalized_mppi_weights_ignore_the_cost_scale_and_penalties():
+    from plan.mppi import MppiConfig, rollout_weights
+
+    J = np.array([-0.21, -0.20, -0.19, -0.18, -0.17, 9.8])  # score differences of hundredths, one invalid
+    raw, norm = MppiConfig(temperature=5.0), MppiConfig(temperature=5.0, normalize=True)
+    w_raw, w = rollout_weights(J, raw), rollout_weights(J, norm)
+    assert np.isclose(w.sum(), 1.0) and np.isclose(w_raw.sum(), 1.0)
+    assert w_raw[4] / w_raw[0] > 0.8  # unnormalised: the worst valid rollout weighs nearly as the best
+    assert w[4] / w[0] < 0.05 and w[5] < 1e-12  # normalised: the update follows the best rollouts
+    assert np.allclose(rollout_weights(3.0 * J + 1.0, norm), w)  # invariant to an affine change of the cost
+    assert not np.allclose(rollout_weights(3.0 * J + 1.0, raw), w_raw)

@@ -139,6 +139,9 @@ def test_add_an_object_and_retrain(tmp_path, hand):
     assert set(s2["variants"]) == {"full", "no_pretrain"}
     m = load_model(tmp_path / "score" / "score_full.ckpt", "score", expect_hash=s2["params_hash"])
     assert m.hparams.variant == "full"
+    # the stage hands every CVAE setting to the model: predict_absent reaches the checkpoint
+    g = load_model(tmp_path / "cvae" / "cvae_index.ckpt", "cvae", expect_hash=c2["params_hash"])
+    assert p2["train"]["cvae"]["predict_absent"] and g.fingers == (0, 2, 3, 4)
 
 
 def test_exposed_projection_skips_occluded_faces(cell_and_batch):

@@ -20,7 +20,7 @@ from datagen.grasp_library import GraspLibrary
 from pregrasp.errors import StageError
 from pregrasp.io.atomic_write import write_json
 from train.completion import CompletionCheck, dataset_cell, feasible_completions
-from train.cvae import MODES
+from train.cvae import MODES, CvaeConfig
 from train.fitting import make_trainer, save_checkpoint, seed_all
 from train.grasp_split import make_split
 from train.lit_cvae import LitCvae
@@ -113,8 +113,7 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
                            "models": {}}
     for m_i, mode in enumerate(MODES):
         seed_all(int(tc["seed"]) + m_i)
-        model = LitCvae(encoder=tc["encoder"], cvae={k: cc[k] for k in ("latent", "hidden", "kl_weight",
-                                                                         "tip_weight") if k in cc},
+        model = LitCvae(encoder=tc["encoder"], cvae={k: cc[k] for k in CvaeConfig.__dataclass_fields__ if k in cc},
                         mode=mode, lr=float(cc["lr"]), params_hash=phash)
         model.clouds = clouds
         trainer = make_trainer(f"cvae[{mode}]", int(cc["epochs"]), tc.get("accelerator", "cpu"), progress)
