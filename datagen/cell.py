@@ -75,12 +75,13 @@ class PreparedCell:
         self.stats: Counter = Counter()
 
     @property
-    def exposed(self) -> tuple[cKDTree, np.ndarray]:
+    def exposed(self) -> tuple[cKDTree, np.ndarray] | None:
         """Tree over the surface samples clear of obstacles (where a pad can press), and their
-        indices into ``pts``; built on first use."""
-        if getattr(self, "_exposed", None) is None:
+        indices into ``pts``; built on first use. None when no sample is clear (a 2 mm ruler on a
+        table: every sample is within the clearance of the table)."""
+        if not hasattr(self, "_exposed"):
             ok = np.flatnonzero(self.clear_of_obstacles)
-            self._exposed = (cKDTree(self.pts[ok] if len(ok) else self.pts[:1] + np.inf), ok)
+            self._exposed = (cKDTree(self.pts[ok]), ok) if len(ok) else None
         return self._exposed
 
     def to_world(self, p: np.ndarray, vec: bool = False) -> np.ndarray:

@@ -44,10 +44,10 @@ def project(cell: PreparedCell, points_obj: np.ndarray, exposed: bool = False) -
     ``exposed``: only among the samples clear of obstacles (a face lying on the table is no
     candidate; :attr:`PreparedCell.exposed`)."""
     pts = np.asarray(points_obj, float)
-    if exposed:
+    if exposed and cell.exposed is not None:  # with nothing exposed, the nearest (occluded) sample
         tree, ok = cell.exposed
         d, j = tree.query(pts.reshape(-1, 3))
-        idx = ok[np.minimum(j, max(len(ok) - 1, 0))] if len(ok) else np.zeros(len(j), int)
+        idx = ok[j]
     else:
         d, idx = cell.tree.query(pts.reshape(-1, 3))
     return idx.reshape(pts.shape[:-1]), d.reshape(pts.shape[:-1])

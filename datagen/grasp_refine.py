@@ -76,7 +76,7 @@ def refine_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.nda
     idx, _ = project(cell, tips)
     c0 = cell.pts[idx]
     n0 = cell.nrm[idx]
-    if K == 0 or not free.any():
+    if K == 0 or not free.any() or cell.exposed is None:
         return Refined(tips=np.where(active[..., None], c0, tips), q=np.zeros((K, cell.hand.nq)),
                        slide_m=np.zeros((K, 5)))
     rng = np.random.default_rng(seed)

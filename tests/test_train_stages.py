@@ -162,6 +162,14 @@ def test_exposed_projection_skips_occluded_faces(cell_and_batch):
     g[0, 3] = p[0]  # the ring finger under the block
     assert check_grasps(cell, g).reason[0] == "occluded_contact"
     assert check_grasps(cell, g, exposed=True).reason[0] != "occluded_contact"
+    # nothing exposed at all (a 2 mm ruler on a table): every grasp is occluded, no crash
+    import copy
+
+    buried = copy.copy(cell)
+    buried.clear_of_obstacles = np.zeros_like(cell.clear_of_obstacles)
+    del buried._exposed
+    assert buried.exposed is None
+    assert set(check_grasps(buried, b.contacts, exposed=True).reason) == {"occluded_contact"}
 
 
 def test_refinement_slides_only_free_fingers_and_its_grasps_certify(cell_and_batch, hand):
