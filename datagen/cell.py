@@ -39,6 +39,21 @@ CONTACT_CLEARANCE_M = 0.008
 table, or flush against a wall): such samples are never chosen as contacts."""
 
 
+CONTACT_RULES = ("distance", "pad")
+"""How a surface sample is judged clear of obstacles (:func:`pad_clear_of_boxes`)."""
+
+
+def pad_clear_of_boxes(points_w: np.ndarray, normals_w: np.ndarray, boxes, radius: float) -> np.ndarray:
+    """(N,) True where a fingertip pad of ``radius`` pressing the world point along its outward
+    unit normal (sphere centre at ``p + radius n``) stays clear of every box.
+
+    The ``distance`` rule (:func:`clear_of_boxes` on the point itself) calls the top face of a
+    2 mm ruler lying on a table occluded, because every point of it is within the clearance of the
+    table, though a pad presses it from above without touching the table; this rule does not,
+    and still rejects the face the ruler lies on and its 2 mm edges (the pad would hit the table)."""
+    return clear_of_boxes(points_w + radius * normals_w, boxes, radius * (1.0 - 1e-6))
+
+
 def clear_of_boxes(points_w: np.ndarray, boxes, clearance: float) -> np.ndarray:
     """(N,) True where a world point is farther than ``clearance`` from every box."""
     ok = np.ones(len(points_w), bool)
@@ -52,9 +67,12 @@ def clear_of_boxes(points_w: np.ndarray, boxes, clearance: float) -> np.ndarray:
 class PreparedCell:
     """Everything about one cell that the certification steps share."""
 
-    def __init__(self, object_id, context_id, scale, seed, params, manifests_root, *, geometry=None):
+    def __init__(self, object_id, context_id, scale, seed, params, manifests_root, *, geometry=None,
+                 contact_rule: str = "distance"):
         """``geometry``: a ready :class:`~datagen.contexts.ContextGeometry` (a planning scene)
-        used instead of building ``context_id``'s."""
+        used instead of building ``context_id``'s. ``contact_rule``: which samples a pad may
+        press (:data:`CONTACT_RULES`; datagen keeps ``distance``, the rule its dataset was
+        certified with)."""
         dg = params.get("datagen", {})
         reg = ObjectRegistry(Path(manifests_root) if manifests_root else None)
         self.manifest = reg.get(object_id)
@@ -70,7 +88,13 @@ class PreparedCell:
         self.rng = np.random.default_rng(seed)
         self.pts, self.nrm = surface_points(self.obj.mesh, SURFACE_SAMPLES, seed)
         self.tree = cKDTree(self.pts)
-        self.clear_of_obstacles = clear_of_boxes(self.to_world(self.pts), self.ctx.boxes, CONTACT_CLEARANCE_M)
+        if contact_rule not in CONTACT_RULES:
+            raise ValueError(f"contact_rule must be one of {CONTACT_RULES}, got {contact_rule!r}")
+        if contact_rule == "pad":
+            self.clear_of_obstacles = pad_clear_of_boxes(self.to_world(self.pts), self.to_world(self.nrm, vec=True),
+                                                         self.ctx.boxes, CONTACT_CLEARANCE_M)
+        else:
+            self.clear_of_obstacles = clear_of_boxes(self.to_world(self.pts), self.ctx.boxes, CONTACT_CLEARANCE_M)
         self.center = self.obj.vertices.mean(0)
         self.stats: Counter = Counter()
 

@@ -94,7 +94,8 @@ def complete_in_scene(scene, models: Models, rollout, n: int, seed: int, params:
     tips = np.where(act[..., None], tips, 0.0)
     geom = ContextGeometry(context_id=f"scene:{scene.manifest.id}", object_pose=rollout.final_pose,
                            boxes=scene.boxes)
-    cell = PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom)
+    cell = PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom,
+                        contact_rule=str(params["plan"].get("contact_rule", "distance")))
     res = certify_completions(cell, tips, act, np.broadcast_to(given_fingers(mode), (n, 5)), restarts, seed,
                               models.library, CompletionCheck.from_dict(params["train"].get("completion_check")),
                               closure="any3")

@@ -204,3 +204,20 @@ def test_refinement_slides_only_free_fingers_and_its_grasps_certify(cell_and_bat
         assert wrench_lp_margin(c, n, cell.wcfg.mu) > 1e-6
         tips = hand.fingertips_pinocchio(res.hand_q[k])
         assert np.linalg.norm(tips - (c @ T[:3, :3].T + T[:3, 3]), axis=1).max() <= 0.005
+
+
+def test_pad_rule_lets_a_pad_press_a_thin_object_from_above():
+    """A 2 mm ruler on a table: its top face is pressable (pad rule), its underside and its 2 mm
+    edges are not; the distance rule calls all of it occluded. A face flush with a wall stays
+    occluded under both."""
+    from datagen.cell import CONTACT_CLEARANCE_M, clear_of_boxes, pad_clear_of_boxes
+    from datagen.contexts import _box
+
+    table = _box([0.0, 0.0, -0.05], [0.5, 0.5, 0.05])
+    wall = _box([0.2, 0.0, 0.1], [0.01, 0.5, 0.1])  # its face at x = 0.19
+    pts = np.array([[0.0, 0.0, 0.002], [0.0, 0.0, 0.0], [0.05, 0.014, 0.001], [0.19, 0.0, 0.05]])
+    nrm = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    pad = pad_clear_of_boxes(pts, nrm, [table, wall], CONTACT_CLEARANCE_M)
+    dist = clear_of_boxes(pts, [table, wall], CONTACT_CLEARANCE_M)
+    assert pad.tolist() == [True, False, False, False]
+    assert dist.tolist() == [False, False, False, False]
