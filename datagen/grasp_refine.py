@@ -19,8 +19,9 @@ The refined fingertips are proposals like any other: the caller certifies them w
 strict check (wrench closure, tolerance, collisions), warm-started from the refined
 configuration. Refinement certifies nothing by itself.
 
-Not in the paper (its r_suc counts raw samples); the planner and the completion metrics report
-raw and refined rates side by side (``plan.completion.refine``, ``train.cvae.refine``).
+Not in the paper (its r_suc counts raw samples), so it is off by default
+(``train.completion_check.refine``); switched on, the completion metrics, labels and planner
+all count refined completions.
 """
 
 from __future__ import annotations
@@ -30,12 +31,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from datagen.cell import PreparedCell
+from datagen.grasp_check import ik_starts, project
 from pregrasp.feasibility.hand_ik import solve_ik
 
 
 @dataclass(frozen=True)
 class RefineConfig:
-    """``params.yaml: plan.completion`` / ``train.cvae.refine`` settings."""
+    """Refinement settings (``params.yaml: train.completion_check`` sets rounds and slide)."""
 
     rounds: int = 4
     """IK / re-target alternations."""
@@ -46,11 +48,6 @@ class RefineConfig:
     free_weight: float = 0.3
     """IK weight of a free finger's residual (fixed fingers: 1), so an unreachable proposal gives
     way instead of pulling the fixed fingers off their contacts."""
-
-    @classmethod
-    def from_dict(cls, d: dict | None) -> "RefineConfig":
-        d = d or {}
-        return cls(**{k: type(getattr(cls, k))(d[k]) for k in cls.__dataclass_fields__ if k in d})
 
 
 @dataclass
@@ -67,8 +64,6 @@ def refine_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.nda
                   library=None) -> Refined:
     """Refine K proposals: fingertips (K, 5, 3) object frame; ``active`` (K, 5) contacting fingers;
     ``fixed`` (K, 5) fingers whose contacts must not move (a subset of ``active``)."""
-    from datagen.grasp_check import ik_starts, project
-
     tips = np.asarray(fingertips_obj, float)
     K = len(tips)
     active, fixed = np.asarray(active, bool), np.asarray(fixed, bool) & np.asarray(active, bool)
