@@ -84,10 +84,44 @@ stages:
     metrics:
       - data/train/pretrain/metrics.json:
           cache: false
-  train_score:
-    cmd: pregrasp train score --params params.yaml --labels data/train/labels --pretrain data/train/pretrain --out data/train/score
+  train_score_first:
+    # the first round: only the variant the mining round ranks conditions with (train.mining.variant)
+    cmd: pregrasp train score --params params.yaml --labels data/train/labels --pretrain data/train/pretrain --for-mining --out data/train/score_first
     deps:
       - data/train/labels
+      - data/train/pretrain/encoder_xyz_sdf.ckpt
+      - train/score_stage.py
+      - train/lit_score.py
+      - train/score_net.py
+    params:
+      - profile
+      - profiles
+      - train
+    outs:
+      - data/train/score_first
+  score_labels_mined:
+    # hard negatives: label where the first-round score function is most confident (train/label_mining.py)
+    cmd: pregrasp train labels --params params.yaml --dataset data/datagen --cvae data/train/cvae --score data/train/score_first --out data/train/labels_mined
+    deps:
+      - data/datagen/dataset.json
+      - data/train/cvae/metrics.json
+      - data/train/score_first
+      - train/score_labels.py
+      - train/label_mining.py
+      - train/completion.py
+      - datagen/grasp_check.py
+    params:
+      - profile
+      - profiles
+      - train
+    outs:
+      - data/train/labels_mined:
+          persist: true
+  train_score:
+    cmd: pregrasp train score --params params.yaml --labels data/train/labels data/train/labels_mined --pretrain data/train/pretrain --out data/train/score
+    deps:
+      - data/train/labels
+      - data/train/labels_mined
       - data/train/pretrain/encoder_xyz_sdf.ckpt
       - data/train/pretrain/encoder_xyz.ckpt
       - data/train/pretrain/encoder_sdf.ckpt
@@ -112,6 +146,7 @@ stages:
       - data/train/cvae/metrics.json
       - data/train/score/metrics.json
       - data/train/labels/labels.json
+      - data/train/labels_mined/labels.json
       - plan
       - manifests/scenarios
     params:
@@ -143,6 +178,7 @@ stages:
       - data/train/cvae/metrics.json
       - data/train/score/metrics.json
       - data/train/labels/labels.json
+      - data/train/labels_mined/labels.json
       - plan
       - eval
       - manifests/scenarios

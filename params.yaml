@@ -59,6 +59,7 @@ train:
     kl_weight: 0.01
     tip_weight: 10.0
     predict_absent: true  # also predict the absent one of thumb/index: g_phi outputs all five (train/cvae.py)
+    relative: false       # predict offsets from the given fingers, not object-frame positions (measured: no gain)
     lr: 0.001
     batch: 64
     epochs: 40
@@ -79,6 +80,11 @@ train:
     from_dataset: 0.5     # fraction of conditions taken from dataset grasps (rest: random surface points)
     free_context: true    # also label every (object, scale) with no environment (the s_n input)
     check_restarts: 16
+  mining:                 # a hard-negative label round (train/label_mining.py): `train labels --score DIR`
+    per_cell: 6           # conditions labelled per cell: those the score function ranks highest ...
+    candidates: 4096      # ... among this many random ones in the cell's context
+    variant: full         # the score variant mined (the planner's)
+    min_spacing_m: 0.01   # picked conditions at least this far apart
   pretrain:
     queries_per_cloud: 64
     clouds_per_context: 4   # point subsets (and query sets) per object, scale and context

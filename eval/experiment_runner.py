@@ -44,7 +44,7 @@ class RunJob:
     scenario: str
     seed: int
     params: dict  # the effective parameters, the cell's overrides merged into params['plan']
-    models: str  # folder with cvae/, labels/, pretrain/, score/
+    models: str  # folder with cvae/, score/ and the label sets the score was fitted on
     dataset: str  # datagen output folder
     out_dir: str  # OUT/<experiment>/<cell>/seed<S>
     extra: dict = field(default_factory=dict)  # keys added to metrics.json (plan_hash, experiment, cell, ...)

@@ -13,10 +13,10 @@ def load_models(params: dict, train_dir: Path, dataset_dir: Path):
     from datagen.grasp_library import GraspLibrary
     from plan.planner import Models
     from plan.score_function import ScoreFunction, thumb_index_reach
-    from train.inference import load_generators, load_score
+    from train.inference import load_generators, load_score, score_label_dirs
 
     ds = load_dataset(dataset_dir)
-    score = load_score(params, train_dir / "score", train_dir / "labels", params["plan"]["score_variant"])
+    score = load_score(params, train_dir / "score", score_label_dirs(train_dir), params["plan"]["score_variant"])
     cvae = load_generators(params, train_dir / "cvae", ds.params_hash)
     n = int(params["train"]["cloud_points"])
     pc = params["plan"]
@@ -89,7 +89,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True)
     p.add_argument("--params", default="params.yaml")
     p.add_argument("--profile", default=None)
-    p.add_argument("--models", default="data/train", help="folder with cvae/, labels/, score/")
+    p.add_argument("--models", default="data/train", help="folder with cvae/, score/ and the label sets score/metrics.json names (labels/, labels_mined/)")
     p.add_argument("--dataset", default="data/datagen")
     p.add_argument("--variant", default=None, help="score function variant (default: plan.score_variant)")
     p.add_argument("--no-motion", action="store_true", help="skip hand motion synthesis (plan.motion.enabled)")

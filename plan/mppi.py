@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from plan.rollout import MODE_ACTIVE, Controls, PathSimulator, repair_modes
+from pregrasp.errors import SimulationError
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,20 @@ def rollout_weights(J: np.ndarray, cfg: MppiConfig) -> np.ndarray:
     return w / w.sum()
 
 
+EXPLODED_COST = 100.0
+"""Cost of a rollout whose simulation blew up (:class:`~pregrasp.errors.SimulationError`): it
+gets no weight, and one bad sample of the noise no longer ends the whole plan."""
+
+
+def _run(sim: PathSimulator, c: Controls):
+    """The rollout of ``c``, or None when its simulation exploded (the next rollout restores the
+    saved initial state, so nothing carries over)."""
+    try:
+        return sim.run(c)
+    except SimulationError:
+        return None
+
+
 def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, rng: np.random.Generator):
     """MPPI on one path; returns (best controls, best cost, cost history per iteration (I, S))."""
     N = len(sim.pairs)
@@ -92,11 +107,15 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
             modes[s_i] = m
             valid.append(ok)
             ctrls.append(Controls(modes=m, bary=_softmax(lg[s_i]), knots=kn[s_i]))
-        rolls = [sim.run(c) for c in ctrls]
-        J = rollout_costs(rolls, score_fn, scene, cfg) + np.where(valid, 0.0, 10.0)
+        rolls = [_run(sim, c) for c in ctrls]
+        ran = np.array([r is not None for r in rolls])
+        J = np.full(S, EXPLODED_COST)
+        if ran.any():
+            J[ran] = rollout_costs([r for r in rolls if r is not None], score_fn, scene, cfg)
+        J += np.where(valid, 0.0, 10.0)
         history.append(J)
         k = int(np.argmin(J))
-        if J[k] < best_cost:
+        if ran[k] and J[k] < best_cost:
             best, best_cost = ctrls[k], float(J[k])
         w = rollout_weights(J, cfg)
         mean_knots = np.einsum("s,s...->...", w, kn)

@@ -24,6 +24,7 @@ from plan.fingertip_world import FingertipConfig, FingertipWorld
 from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
 from plan.rollout import MODE_NAMES, PathSimulator
+from pregrasp.errors import SimulationError
 from train.clouds import object_cloud
 from train.completion import CompletionCheck, certify_completions, complete, contact_mask, given_fingers
 
@@ -54,6 +55,7 @@ class PathOutcome:
     hand_q: np.ndarray | None = None  # (nq,) of the first feasible completion
     wall_s: float = 0.0
     contacts: np.ndarray | None = None  # (5,) bool: the contacting fingers of the completions
+    exploded: str | None = None  # the simulation error that ended this path (then no rollout)
 
 
 @dataclass
@@ -70,6 +72,12 @@ class PlanResult:
     motion: object = None  # plan.motion.MotionResult of the chosen path, when motion synthesis ran
     wall_time_s: float = 0.0
     timings_s: dict = field(default_factory=dict)
+
+
+def chosen_outcome(outcomes: list[PathOutcome]) -> PathOutcome | None:
+    """The path a run reports: the first successful one, else the last one that has a trajectory."""
+    ok = [o for o in outcomes if o.rollout is not None]
+    return next((o for o in ok if o.r_suc > 0), ok[-1] if ok else None)
 
 
 def final_mode(active: np.ndarray) -> str | None:
@@ -156,8 +164,19 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         # recorded in a freshly built world: PhysX keeps caches that pack/unpack does not restore
         # (measured: the same controls replayed in a world that ran other rollouts drift by up to
         # 7 cm), so the stored trajectory must not depend on which rollouts came before it
-        roll = PathSimulator(FingertipWorld(scene, tip_cfg), tri, pairs, int(pc["steps_per_stage"])).run(
-            best, record=True)
+        try:
+            if best is None:
+                raise SimulationError("every rollout of the path exploded")
+            roll = PathSimulator(FingertipWorld(scene, tip_cfg), tri, pairs, int(pc["steps_per_stage"])).run(
+                best, record=True)
+        except SimulationError as exc:  # this path failed; the next one may not
+            t_mppi += time.perf_counter() - tp
+            out = PathOutcome(path=tuple(int(v) for v in path), nodes=pairs, path_score=float(score), cost=cost,
+                              r_suc=0.0, final_mode=None, wall_s=time.perf_counter() - tp, exploded=str(exc))
+            result.outcomes.append(out)
+            if progress:
+                progress(k, out)
+            continue
         t1 = time.perf_counter()
         t_mppi += t1 - tp
         mode, tips, feas, q = complete_in_scene(scene, models, roll, int(pc["completions"]), seed + k, params,
@@ -176,7 +195,7 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
                 break
     if not result.success:
         result.n_path = len(result.outcomes)
-    chosen = next((o for o in result.outcomes if o.r_suc > 0), result.outcomes[-1] if result.outcomes else None)
+    chosen = chosen_outcome(result.outcomes)
     if chosen is not None:
         fresh = FingertipWorld(scene, tip_cfg)  # the replay, too, in a world of its own
         replay = PathSimulator(fresh, tri, chosen.nodes, int(pc["steps_per_stage"])).run(chosen.controls, record=True)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from plan.planner import chosen_outcome
 from plan.rollout import stage_starts
 from pregrasp.io.atomic_write import write_bytes, write_json
 
@@ -41,8 +42,10 @@ def metrics_of(result, params: dict) -> dict:
         "certification": cert,
         "lift": result.lift,
         "motion": result.motion.measures if result.motion is not None else None,
-        "paths": [{"nodes": o.nodes.tolist(), "path_score": round(o.path_score, 6), "mppi_cost": round(o.cost, 6),
-                   "final_mode": o.final_mode, "r_suc": round(o.r_suc, 6), "wall_s": round(o.wall_s, 3)}
+        "paths": [{"nodes": o.nodes.tolist(), "path_score": round(o.path_score, 6),
+                   "mppi_cost": round(o.cost, 6) if np.isfinite(o.cost) else None,
+                   "final_mode": o.final_mode, "r_suc": round(o.r_suc, 6), "wall_s": round(o.wall_s, 3),
+                   **({"exploded": o.exploded} if o.exploded else {})}
                   for o in result.outcomes],
         "score_variant": params["plan"]["score_variant"],
         "profile": params.get("profile"),
@@ -53,7 +56,7 @@ def write_run(out: Path, result, params: dict) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     m = metrics_of(result, params)
-    chosen = next((o for o in result.outcomes if o.r_suc > 0), result.outcomes[-1] if result.outcomes else None)
+    chosen = chosen_outcome(result.outcomes)
     if chosen is not None:
         rec = chosen.rollout.record
         arrays = {k: rec[k] for k in ("object_pose", "tips", "targets", "active", "forces", "stage")}

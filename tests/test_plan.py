@@ -240,3 +240,35 @@ def test_normalized_mppi_weights_ignore_the_cost_scale_and_penalties():
     assert w[4] / w[0] < 0.05 and w[5] < 1e-12  # normalised: the update follows the best rollouts
     assert np.allclose(rollout_weights(3.0 * J + 1.0, norm), w)  # invariant to an affine change of the cost
     assert not np.allclose(rollout_weights(3.0 * J + 1.0, raw), w_raw)
+
+
+def test_exploding_rollouts_get_no_weight_and_do_not_end_the_plan(monkeypatch):
+    """A rollout whose simulation blows up is costed out, never chosen; if all do, there is no best."""
+    import types
+
+    import plan.mppi as mppi
+    from pregrasp.errors import SimulationError
+
+    class Sim:
+        pairs = np.array([[0, 1], [0, 1]])
+        tri_normals = np.array([[1.0, 0, 0], [-1.0, 0, 0]])
+
+        def __init__(self, explode_all=False):
+            self.explode_all = explode_all
+
+        def run(self, c):
+            if self.explode_all or c.knots[0, 0, 0, 0] > 0:  # about half the noise samples
+                raise SimulationError("simulation exploded: test")
+            return types.SimpleNamespace(cost=float(np.abs(c.knots).sum()))
+
+    monkeypatch.setattr(mppi, "rollout_costs", lambda rolls, *a: np.array([r.cost for r in rolls]))
+    scene = types.SimpleNamespace(object_pose=np.eye(4))
+    cfg = mppi.MppiConfig(samples=16, iterations=3, press_m=0.0)
+    best, cost, hist = mppi.optimize(Sim(), None, scene, cfg, 3, np.random.default_rng(0))
+    assert best is not None and best.knots[0, 0, 0, 0] <= 0 and cost < mppi.EXPLODED_COST
+    exploded = hist >= mppi.EXPLODED_COST
+    assert 0 < exploded.mean() < 1
+    w = mppi.rollout_weights(hist[0], cfg)
+    assert w[exploded[0]].max() < 1e-100  # no weight on the exploded samples
+    best, cost, _ = mppi.optimize(Sim(explode_all=True), None, scene, cfg, 3, np.random.default_rng(0))
+    assert best is None and cost == np.inf

@@ -100,6 +100,31 @@ def test_cvae_shapes_and_invalid_token():
     assert torch.equal(net.sample(feat, c2, 20, g), s)
 
 
+@pytest.mark.parametrize("mode", ["thumb", "index", "both"])
+def test_relative_cvae_predicts_offsets_from_the_given_fingers(mode):
+    """With ``relative`` the decoder's output is added to the mean of the given fingers: a decoder
+    that outputs nothing puts every finger there (and at the origin without ``relative``)."""
+    from train.cvae import CvaeConfig, GraspCVAE, anchor, condition
+
+    torch.manual_seed(0)
+    thumb, index = torch.randn(4, 3) * 0.05, torch.randn(4, 3) * 0.05
+    c = condition(thumb, index, mode)
+    want = {"thumb": thumb, "index": index, "both": (thumb + index) / 2}[mode]
+    assert torch.allclose(anchor(c), want)
+    feats = None
+    for relative in (True, False):
+        net = GraspCVAE(SMALL, CvaeConfig(latent=3, hidden=(32,), relative=relative))
+        last = net.decoder[-1]
+        torch.nn.init.zeros_(last.weight), torch.nn.init.zeros_(last.bias)
+        if feats is None:
+            feats = net.encode_clouds(_cloud(feat=0)[None, :, :3].expand(4, -1, -1)).detach()
+        s = net.sample(feats, c, 6, torch.Generator().manual_seed(0))
+        recon, _, _ = net(feats, c, torch.zeros(4, 9))
+        expect = want[:, None, None].expand(-1, 6, 3, -1) if relative else torch.zeros(4, 6, 3, 3)
+        assert torch.allclose(s, expect, atol=1e-7)
+        assert torch.allclose(recon.reshape(4, 3, 3), expect[:, 0], atol=1e-7)
+
+
 def test_lit_cvae_complete_returns_given_fingers():
     from train.lit_cvae import LitCvae
 

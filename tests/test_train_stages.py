@@ -221,3 +221,81 @@ def test_pad_rule_lets_a_pad_press_a_thin_object_from_above():
     dist = clear_of_boxes(pts, [table, wall], CONTACT_CLEARANCE_M)
     assert pad.tolist() == [True, False, False, False]
     assert dist.tolist() == [False, False, False, False]
+
+
+class _FakeScoreNet:
+    """A score that rises as the thumb nears ``target``: the best conditions are known in advance."""
+
+    def __init__(self, target):
+        self.target = torch.as_tensor(target, dtype=torch.float32)
+
+    def features(self, clouds):
+        return torch.zeros(len(clouds), 1)
+
+    def score(self, feat, cond):
+        return torch.exp(-torch.linalg.norm(cond[:, :3] - self.target, dim=1))
+
+
+class _FakeScore:
+    def __init__(self, target):
+        self.net = _FakeScoreNet(target)
+
+
+def test_mining_picks_the_most_confident_spaced_conditions(cell_and_batch):
+    from train.cvae import INVALID_TOKEN, MODES
+    from train.label_mining import MiningConfig, mine_conditions, random_conditions
+
+    cell, _ = cell_and_batch
+    target = cell.pts[np.flatnonzero(cell.clear_of_obstacles)[0]]
+    cfg = MiningConfig(per_cell=5, candidates=512, min_spacing_m=0.01)
+    pts = cell.pts
+    modes, thumb, index, s = mine_conditions(_FakeScore(target), pts, cell, 64, cfg, np.random.default_rng(3), 0)
+    # the same candidates, drawn again from the same generator state
+    cm, ct, _ = random_conditions(pts, np.flatnonzero(cell.clear_of_obstacles), 512, np.random.default_rng(3))
+    all_s = np.exp(-np.linalg.norm(ct - target, axis=1))
+    assert len(modes) == 5 and np.isclose(s[0], all_s.max(), atol=1e-6)
+    assert np.all(np.diff(s) <= 1e-9)  # best first
+    assert not np.any(modes == MODES.index("index"))  # index-only conditions carry the thumb token: lowest
+    eligible = cell.pts[cell.clear_of_obstacles]
+    for i in range(5):
+        assert np.min(np.linalg.norm(eligible - thumb[i], axis=1)) < 1e-9  # on a touchable surface sample
+        if modes[i] == MODES.index("thumb"):
+            assert np.all(index[i] == INVALID_TOKEN)
+        for j in range(i):
+            if modes[i] == modes[j]:
+                assert max(np.abs(thumb[i] - thumb[j]).max(), np.abs(index[i] - index[j]).max()) >= 0.01
+
+
+def test_mining_round_labels_and_retrains_on_both_sets(tmp_path, hand):
+    """A mining round labels the score's own choices in every cell, resumes, and a score function
+    fitted on both label sets loads only with both."""
+    from pregrasp.errors import PregraspError
+    from train.inference import load_score, score_label_dirs
+    from train.score_labels import run_score_labels
+    from train.score_stage import run_train_score
+
+    p = _tiny(["036_wood_block"])
+    p["train"]["mining"] = {"per_cell": 2, "candidates": 64, "variant": "full"}
+    _pipeline(p, tmp_path)
+    m = run_score_labels(p, tmp_path / "datagen", tmp_path / "cvae", tmp_path / "mined", score_dir=tmp_path / "score")
+    first = json.loads((tmp_path / "labels" / "labels.json").read_text())
+    assert m["params_hash"] != first["params_hash"] and m["mined_score_params_hash"]
+    assert m["totals"]["labels"] == 2 * len(first["cells"])
+    for row in m["cells"]:
+        z = np.load(tmp_path / "mined" / "shards" / f"{row['cell_key']}.npz")
+        assert not z["from_dataset"].any() and np.all((z["label"] >= 0) & (z["label"] <= 1))
+    again = run_score_labels(p, tmp_path / "datagen", tmp_path / "cvae", tmp_path / "mined",
+                             score_dir=tmp_path / "score")
+    assert again["params_hash"] == m["params_hash"]
+    assert json.loads((tmp_path / "mined" / "timings.json").read_text())["cells_computed"] == 0
+    s = run_train_score(p, [tmp_path / "labels", tmp_path / "mined"], tmp_path / "pretrain", tmp_path / "score2",
+                        progress=False)
+    assert s["label_sets"] == ["labels", "mined"]
+    assert s["labels"]["train"] + s["labels"]["val"] == m["totals"]["labels"] + first["totals"]["labels"]
+    load_score(p, tmp_path / "score2", [tmp_path / "labels", tmp_path / "mined"], "full")
+    with pytest.raises(PregraspError):
+        load_score(p, tmp_path / "score2", tmp_path / "labels", "full")
+    (tmp_path / "models").mkdir()  # a models folder names the label sets of its score function itself
+    (tmp_path / "score2").rename(tmp_path / "models" / "score")
+    assert score_label_dirs(tmp_path / "models") == [tmp_path / "models" / "labels", tmp_path / "models" / "mined"]
+    assert score_label_dirs(tmp_path) == [tmp_path / "labels"]  # a score function from before: one set

@@ -134,3 +134,17 @@ def test_higher_friction_never_loses_grasps():
     hi = wrench_closure_batched(points, normals, WrenchConfig(mu=0.8))
     assert (hi.feasible | ~lo.feasible).all() and hi.feasible.sum() > lo.feasible.sum()
     assert (hi.margin >= lo.margin - 1e-9).all()
+
+
+def test_chunked_solve_matches_one_batch():
+    """Chunking (cache-sized tableau sets) changes no decision and no margin."""
+    rng = np.random.default_rng(5)
+    d = rng.normal(size=(300, 5, 3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    pts, nrm = 0.05 * d, d + 0.3 * rng.normal(size=(300, 5, 3))
+    whole = wrench_closure_batched(pts, nrm, chunk=300)
+    parts = wrench_closure_batched(pts, nrm, chunk=37)
+    assert 0.2 < whole.feasible.mean() < 0.95  # both outcomes are represented
+    assert np.array_equal(whole.feasible, parts.feasible) and np.array_equal(whole.undecided, parts.undecided)
+    np.testing.assert_allclose(parts.margin, whole.margin, atol=1e-12)
+    np.testing.assert_allclose(parts.forces, whole.forces, atol=1e-12)

@@ -28,7 +28,8 @@ def _cvae(args) -> int:
 def _labels(args) -> int:
     from train.score_labels import run_score_labels
 
-    m = run_score_labels(_params(args), Path(args.dataset), Path(args.cvae), Path(args.out), params_path=args.params)
+    m = run_score_labels(_params(args), Path(args.dataset), Path(args.cvae), Path(args.out), params_path=args.params,
+                         score_dir=Path(args.score) if args.score else None)
     t = json.loads((Path(args.out) / "timings.json").read_text())
     print(f"score_labels: {m['totals']['labels']} labels in {m['totals']['cells']} cells (mean label "
           f"{m['totals']['mean_label']}); {t['cells_computed']} cells computed, {t['cells_resumed']} resumed, "
@@ -49,7 +50,13 @@ def _pretrain(args) -> int:
 def _score(args) -> int:
     from train.score_stage import run_train_score
 
-    m = run_train_score(_params(args), Path(args.labels), Path(args.pretrain), Path(args.out), params_path=args.params)
+    params = _params(args)
+    if args.for_mining:  # a first round: only the variant the mining round ranks with
+        from train.label_mining import MiningConfig
+
+        params["train"]["score"]["variants"] = [MiningConfig.from_dict(params["train"].get("mining")).variant]
+    m = run_train_score(params, [Path(d) for d in args.labels], Path(args.pretrain), Path(args.out),
+                        params_path=args.params)
     body = "; ".join(f"{k}: MSE {v['mse']}, Spearman {v['spearman']}, AUC {v['roc_auc']}"
                      for k, v in m["variants"].items())
     print(f"train_score: {body} -> {args.out}/metrics.json")
@@ -73,6 +80,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     common(q)
     q.add_argument("--dataset", default="data/datagen")
     q.add_argument("--cvae", default="data/train/cvae")
+    q.add_argument("--score", default=None,
+                   help="a mining round: label where this score function is most confident (train.mining)")
     add_executor_options(q)
     q.set_defaults(func=_labels)
     q = s.add_parser("pretrain", help="pretrain the score encoders (fingertip clearance task)")
@@ -81,7 +90,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.set_defaults(func=_pretrain)
     q = s.add_parser("score", help="the score function, one model per variant")
     common(q)
-    q.add_argument("--labels", default="data/train/labels")
+    q.add_argument("--labels", nargs="+", default=["data/train/labels"],
+                   help="label folders (the first round, then any mining rounds)")
+    q.add_argument("--for-mining", action="store_true",
+                   help="a first round: train only the variant a mining round uses (train.mining.variant)")
     q.add_argument("--pretrain", default="data/train/pretrain")
     q.set_defaults(func=_score)
 

@@ -55,6 +55,14 @@ def condition(thumb: torch.Tensor, index: torch.Tensor, mode: str) -> torch.Tens
     return torch.cat([thumb if mode != "index" else tok, index if mode != "thumb" else tok], -1)
 
 
+def anchor(cond: torch.Tensor) -> torch.Tensor:
+    """(B, 3) mean of the given fingers of conditions (B, 6), metres, object frame (the absent
+    finger's token left out); what :attr:`CvaeConfig.relative` predicts offsets from."""
+    c = cond.reshape(-1, 2, 3)
+    present = (c.abs() < INVALID_TOKEN / 2).all(-1, keepdim=True).to(cond.dtype)
+    return (c * present).sum(1) / present.sum(1).clamp(min=1.0)
+
+
 @dataclass(frozen=True)
 class CvaeConfig:
     """``params.yaml: train.cvae`` (model part)."""
@@ -65,6 +73,10 @@ class CvaeConfig:
     tip_weight: float = 10.0
     predict_absent: bool = False
     """Also predict the absent one of thumb and index (see the module docstring)."""
+    relative: bool = False
+    """Predict the fingertips as offsets from the given fingers (their mean), not as object-frame
+    positions: the hand's shape around a contact is much the same from one object to the next,
+    where it sits in the object frame is not (see :func:`anchor`)."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CvaeConfig":
@@ -95,9 +107,16 @@ class GraspCVAE(nn.Module):
         """Reconstruction (B, 3 n_out) metres, mean and log-variance (B, latent) for features (B, F),
         conditions (B, 6) and targets (B, 3 n_out) metres."""
         c = encode_condition(cond)
-        mu, logvar = self.posterior(torch.cat([feat, c, target / POSITION_SCALE_M], -1)).chunk(2, -1)
+        a = self._offset(cond)
+        mu, logvar = self.posterior(torch.cat([feat, c, (target - a) / POSITION_SCALE_M], -1)).chunk(2, -1)
         z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar)
-        return self.decoder(torch.cat([feat, c, z], -1)) * POSITION_SCALE_M, mu, logvar
+        return self.decoder(torch.cat([feat, c, z], -1)) * POSITION_SCALE_M + a, mu, logvar
+
+    def _offset(self, cond: torch.Tensor) -> torch.Tensor:
+        """(B, 3 n_out) what the decoder's output is relative to: the anchor, or 0 (object frame)."""
+        if not self.cfg.relative:
+            return torch.zeros(len(cond), 3 * self.n_out, dtype=cond.dtype)
+        return anchor(cond).repeat(1, self.n_out)
 
     def loss(self, recon, target, mu, logvar) -> tuple[torch.Tensor, dict]:
         """tip_weight x squared fingertip error (square metres, summed over the 9 coordinates)
@@ -120,4 +139,4 @@ class GraspCVAE(nn.Module):
         z = torch.randn(B, n, self.cfg.latent, generator=generator, dtype=cond.dtype)
         c = encode_condition(cond)
         x = torch.cat([feat[:, None].expand(-1, n, -1), c[:, None].expand(-1, n, -1), z], -1)
-        return (self.decoder(x) * POSITION_SCALE_M).reshape(B, n, self.n_out, 3)
+        return (self.decoder(x) * POSITION_SCALE_M + self._offset(cond)[:, None]).reshape(B, n, self.n_out, 3)

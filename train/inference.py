@@ -4,6 +4,7 @@ configuration) is refused with a one-line error naming the file."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from datagen.shard_io import read_json_record
@@ -18,8 +19,19 @@ def load_generators(params: dict, cvae_dir: Path, dataset_params_hash: str) -> d
     return {m: load_model(Path(cvae_dir) / f"cvae_{m}.ckpt", "cvae", expect_hash=want) for m in MODES}
 
 
-def load_score(params: dict, score_dir: Path, labels_dir: Path, variant: str):
-    """The LitScore of ``variant``, checked against the current params and the labels it was fitted on."""
-    labels = read_json_record(Path(labels_dir) / "labels.json", {"params_hash": str}, format_version=None)
-    want = stage_hash(params, "score", "pretrain", upstream=labels["params_hash"])
+def load_score(params: dict, score_dir: Path, labels_dir, variant: str):
+    """The LitScore of ``variant``, checked against the current params and the labels it was fitted
+    on: ``labels_dir`` is one label folder or the list of them (a mining round's included)."""
+    from train.score_stage import label_sets_hash
+
+    want = stage_hash(params, "score", "pretrain", upstream=label_sets_hash(labels_dir))
     return load_model(Path(score_dir) / f"score_{variant}.ckpt", "score", expect_hash=want)
+
+
+def score_label_dirs(train_dir: Path) -> list[Path]:
+    """The label folders under ``train_dir`` the score function in ``train_dir/score`` was fitted
+    on, as its metrics record them (``label_sets``, folder names); ``[train_dir/labels]`` for
+    score functions trained before that was recorded."""
+    m = Path(train_dir) / "score" / "metrics.json"
+    names = (json.loads(m.read_text()).get("label_sets") if m.is_file() else None) or ["labels"]
+    return [Path(train_dir) / n for n in names]

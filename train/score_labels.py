@@ -7,6 +7,9 @@ taken from a dataset grasp of the cell (fraction ``labels.from_dataset``) or fro
 points a pad can touch. The matching generator completes ``labels.completions`` (P) grasps; each
 is checked in the cell's context (:mod:`datagen.grasp_check`); the label is feasible / P.
 
+A mining round (``score_dir`` given, :mod:`train.label_mining`) draws each cell's conditions
+instead from where a trained score function is most confident, to correct its false positives.
+
 Output ``OUT/shards/<cell_key>.npz`` (+ ``.json`` record) per cell and ``OUT/labels.json``.
 Resume: a shard whose record has the stage's hash and the cell's seed is kept. A label shard
 depends on the generators' *parameters* (their recorded hash), not on their weights, so adding
@@ -53,6 +56,7 @@ class _Job:
     cvae_dir: str
     out: str
     manifests_root: str | None
+    score_dir: str | None = None  # a mining round (train/label_mining.py): conditions from this score function
 
 
 def plan_label_cells(ds_manifest: dict, params: dict) -> list[LabelCell]:
@@ -91,6 +95,18 @@ def _worker_state(job: _Job):
     return _CACHE[key]
 
 
+def _score_model(job: _Job):
+    """The score function a mining round ranks conditions with, loaded once per worker process."""
+    from train.checkpoint import load_model
+    from train.label_mining import MiningConfig
+
+    variant = MiningConfig.from_dict(job.params["train"].get("mining")).variant
+    key = ("score", job.score_dir, variant)
+    if key not in _CACHE:
+        _CACHE[key] = load_model(Path(job.score_dir) / f"score_{variant}.ckpt", "score")
+    return _CACHE[key]
+
+
 def label_cell(job: _Job) -> dict:
     """Worker: label one cell and write its shard; returns its record."""
     from datagen.cell import PreparedCell
@@ -107,16 +123,26 @@ def label_cell(job: _Job) -> dict:
     own = np.flatnonzero(same & (ds.cell_key == c.key)) if c.context_id != "free" else np.flatnonzero(same)
     rng = np.random.default_rng(c.seed)
     eligible = np.flatnonzero(cell.clear_of_obstacles)
-    n = int(lc["per_cell"])
-    modes = rng.integers(len(MODES), size=n)
-    from_ds = (rng.random(n) < float(lc["from_dataset"])) & (len(own) > 0)
-    thumb, index = np.zeros((n, 3)), np.zeros((n, 3))
-    for i in range(n):
-        if from_ds[i]:
-            g = own[rng.integers(len(own))]
-            thumb[i], index[i] = ds.contacts[g, 0], ds.contacts[g, 1]
-        else:
-            thumb[i], index[i] = cell.pts[eligible[rng.integers(len(eligible), size=2)]]
+    if job.score_dir is not None:
+        from train.label_mining import MiningConfig, mine_conditions
+
+        obj_pts = ObjectBank(job.params, job.manifests_root).get(c.object_id, c.scale).points
+        modes, thumb, index, _ = mine_conditions(_score_model(job), obj_pts, cell,
+                                                 int(job.params["train"]["cloud_points"]),
+                                                 MiningConfig.from_dict(job.params["train"].get("mining")), rng, c.seed)
+        n = len(modes)
+        from_ds = np.zeros(n, bool)
+    else:
+        n = int(lc["per_cell"])
+        modes = rng.integers(len(MODES), size=n)
+        from_ds = (rng.random(n) < float(lc["from_dataset"])) & (len(own) > 0)
+        thumb, index = np.zeros((n, 3)), np.zeros((n, 3))
+        for i in range(n):
+            if from_ds[i]:
+                g = own[rng.integers(len(own))]
+                thumb[i], index[i] = ds.contacts[g, 0], ds.contacts[g, 1]
+            else:
+                thumb[i], index[i] = cell.pts[eligible[rng.integers(len(eligible), size=2)]]
     labels = np.zeros(n)
     P = int(lc["completions"])
     check = CompletionCheck.from_dict(job.params["train"].get("completion_check"))
@@ -138,7 +164,7 @@ def label_cell(job: _Job) -> dict:
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
     rec = {"cell_key": c.key, "object_id": c.object_id, "context_id": c.context_id, "scale": list(c.scale),
-           "seed": c.seed, "params_hash": job.phash, "n_labels": n, "mean_label": round(float(labels.mean()), 6),
+           "seed": c.seed, "params_hash": job.phash, "n_labels": n, "mean_label": round(float(labels.mean()), 6) if n else 0.0,
            "npz_sha256": file_sha256(npz)}
     write_json(shards / f"{c.key}.json", rec)
     write_json(shards / f"{c.key}.timing.json", {"wall_s": round(time.perf_counter() - t0, 3),
@@ -160,13 +186,20 @@ def _current(out: Path, c: LabelCell, phash: str) -> dict | None:
     return rec
 
 
-def labels_hash(params: dict, cvae_hash: str) -> str:
-    return stage_hash(params, "labels", upstream=cvae_hash)
+def labels_hash(params: dict, cvae_hash: str, score_hash: str | None = None) -> str:
+    """The stage's hash; a mining round also hashes ``train.mining`` and the mined score function."""
+    if score_hash is None:
+        return stage_hash(params, "labels", upstream=cvae_hash)
+    return stage_hash(params, "labels", "mining", upstream=f"{cvae_hash}/mined:{score_hash}")
 
 
 def run_score_labels(params: dict, dataset_dir: Path, cvae_dir: Path, out: Path, params_path=None,
-                     manifests_root=None) -> dict:
-    """Label every planned cell that has no current shard; write ``labels.json``; returns it."""
+                     manifests_root=None, score_dir: Path | None = None) -> dict:
+    """Label every planned cell that has no current shard; write ``labels.json``; returns it.
+
+    ``score_dir``: a mining round (:mod:`train.label_mining`): each cell's conditions are the
+    ones that score function ranks highest, not the dataset/random draw. Write it to its own
+    folder and train the score function on both (``pregrasp train score --labels A B``)."""
     from datagen.dataset import read_dataset_manifest
 
     train_section(params, params_path)
@@ -176,7 +209,15 @@ def run_score_labels(params: dict, dataset_dir: Path, cvae_dir: Path, out: Path,
     if not metrics.is_file():
         raise StageError("generator metrics missing (run the train_cvae stage first)", path=metrics)
     cvae_hash = read_json_record(metrics, {"params_hash": str}, format_version=None)["params_hash"]
-    phash = labels_hash(params, cvae_hash)
+    score_hash = None
+    if score_dir is not None:
+        if "mining" not in params["train"]:
+            raise StageError("a mining round needs a 'train.mining' section", path=params_path, field="train.mining")
+        sm = Path(score_dir) / "metrics.json"
+        if not sm.is_file():
+            raise StageError("score metrics missing (run the train_score stage first)", path=sm)
+        score_hash = read_json_record(sm, {"params_hash": str}, format_version=None)["params_hash"]
+    phash = labels_hash(params, cvae_hash, score_hash)
     out = Path(out)
     (out / SHARDS).mkdir(parents=True, exist_ok=True)
     cells = plan_label_cells(ds_m, params)
@@ -185,7 +226,8 @@ def run_score_labels(params: dict, dataset_dir: Path, cvae_dir: Path, out: Path,
     if todo:
         (out / MANIFEST).unlink(missing_ok=True)
     root = str(manifests_root) if manifests_root else None
-    jobs = [_Job(c, params, phash, str(dataset_dir), str(cvae_dir), str(out), root) for c in todo]
+    jobs = [_Job(c, params, phash, str(dataset_dir), str(cvae_dir), str(out), root,
+                 None if score_dir is None else str(score_dir)) for c in todo]
     results = make_executor(params.get("executor")).map(label_cell, jobs, desc="score labels")
     failed = {}
     for j, r in zip(jobs, results):
@@ -196,7 +238,8 @@ def run_score_labels(params: dict, dataset_dir: Path, cvae_dir: Path, out: Path,
     rows = [have[c.key] for c in cells if c.key in have]
     wall = time.perf_counter() - t0
     n_new = sum(have[c.key]["n_labels"] for c in todo if c.key in have)
-    manifest = {"params_hash": phash, "cvae_params_hash": cvae_hash, "cells": rows,
+    manifest = {"params_hash": phash, "cvae_params_hash": cvae_hash, "mined_score_params_hash": score_hash,
+                "cells": rows,
                 "failed": dict(sorted(failed.items())),
                 "totals": {"cells": len(rows), "labels": sum(r["n_labels"] for r in rows),
                            "mean_label": round(float(np.mean([r["mean_label"] for r in rows])), 6) if rows else 0.0}}

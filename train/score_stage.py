@@ -16,6 +16,7 @@ from torch.utils.data import DataLoader, TensorDataset
 from datagen.shard_io import read_json_record
 from pregrasp.errors import StageError
 from pregrasp.io.atomic_write import write_json
+from pregrasp.io.content_hash import params_hash
 from train.checkpoint import load_model
 from train.clouds import context_cloud
 from train.fitting import make_trainer, save_checkpoint, seed_all
@@ -27,26 +28,39 @@ from train.score_net import VARIANTS
 from train.train_params import stage_hash, train_section
 
 
-def load_labels(labels_dir: Path, params: dict, bank: ObjectBank):
-    """(clouds (U, N, 4) one per label cell, cloud index (n,), conditions (n, 6), labels (n,), cell keys (U,))."""
-    labels_dir = Path(labels_dir)
-    m = read_json_record(labels_dir / MANIFEST, {"params_hash": str, "cells": list}, format_version=None)
+def label_sets_hash(labels_dirs) -> str:
+    """The hash a score function fitted on these label folders records as its upstream: the one
+    folder's own hash, or (several folders, e.g. a mining round) the hash of their hashes in order."""
+    dirs = [labels_dirs] if isinstance(labels_dirs, (str, Path)) else list(labels_dirs)
+    hashes = [read_json_record(Path(d) / MANIFEST, {"params_hash": str}, format_version=None)["params_hash"]
+              for d in dirs]
+    return hashes[0] if len(hashes) == 1 else params_hash({"label_sets": hashes})
+
+
+def load_labels(labels_dirs, params: dict, bank: ObjectBank):
+    """(clouds (U, N, 4) one per label cell, cloud index (n,), conditions (n, 6), labels (n,), cell
+    keys (U,), labels hash) over one label folder or several (their cells in order)."""
+    dirs = [Path(labels_dirs)] if isinstance(labels_dirs, (str, Path)) else [Path(d) for d in labels_dirs]
     n_pts, seed = int(params["train"]["cloud_points"]), int(params["train"]["seed"])
     clouds, idx, cond, y, keys = [], [], [], [], []
-    for u, row in enumerate(m["cells"]):
-        z = np.load(labels_dir / SHARDS / f"{row['cell_key']}.npz")
-        obj = bank.get(row["object_id"], row["scale"])
-        clouds.append(context_cloud(obj.points, z["object_pose"], z["env_box_poses"], z["env_box_half_extents"],
-                                    n_pts, seed + u))
-        n = len(z["label"])
-        idx.append(np.full(n, u)), cond.append(np.concatenate([z["thumb"], z["index"]], 1)), y.append(z["label"])
-        keys.append(row["cell_key"])
+    for labels_dir in dirs:
+        m = read_json_record(labels_dir / MANIFEST, {"params_hash": str, "cells": list}, format_version=None)
+        for row in m["cells"]:
+            u = len(clouds)
+            z = np.load(labels_dir / SHARDS / f"{row['cell_key']}.npz")
+            obj = bank.get(row["object_id"], row["scale"])
+            clouds.append(context_cloud(obj.points, z["object_pose"], z["env_box_poses"],
+                                        z["env_box_half_extents"], n_pts, seed + u))
+            n = len(z["label"])
+            idx.append(np.full(n, u)), cond.append(np.concatenate([z["thumb"], z["index"]], 1)), y.append(z["label"])
+            keys.append(row["cell_key"])
     if not clouds:
-        raise StageError("no score labels (run the score_labels stage first)", path=labels_dir / MANIFEST)
-    return np.stack(clouds), np.concatenate(idx), np.concatenate(cond), np.concatenate(y), keys, m["params_hash"]
+        raise StageError("no score labels (run the score_labels stage first)", path=dirs[0] / MANIFEST)
+    return (np.stack(clouds), np.concatenate(idx), np.concatenate(cond), np.concatenate(y), keys,
+            label_sets_hash(dirs))
 
 
-def run_train_score(params: dict, labels_dir: Path, pretrain_dir: Path, out: Path, params_path=None,
+def run_train_score(params: dict, labels_dir, pretrain_dir: Path, out: Path, params_path=None,
                     manifests_root=None, progress: bool = True) -> dict:
     tc = train_section(params, params_path)
     sc = tc["score"]
@@ -65,7 +79,9 @@ def run_train_score(params: dict, labels_dir: Path, pretrain_dir: Path, out: Pat
     clouds_t = torch.as_tensor(clouds).float()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    metrics = {"params_hash": phash, "labels": {"train": int(tr.sum()), "val": int(val.sum()),
+    dirs = [labels_dir] if isinstance(labels_dir, (str, Path)) else list(labels_dir)
+    metrics = {"params_hash": phash, "label_sets": [Path(d).name for d in dirs],
+               "labels": {"train": int(tr.sum()), "val": int(val.sum()),
                                                 "mean_label": round(float(y.mean()), 4)}, "variants": {}}
     baseline = score_metrics(y[val], np.full(int(val.sum()), y[tr].mean()))
     metrics["constant_predictor"] = baseline

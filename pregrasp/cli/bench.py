@@ -65,7 +65,7 @@ def _bench_objects(args) -> int:
 
 def _bench_wrench(args) -> int:
     """Batched wrench-closure checks per second against the per-grasp proxsuite reference."""
-    from pregrasp.feasibility.wrench_batched import wrench_closure_batched
+    from pregrasp.feasibility.wrench_batched import CHUNK, wrench_closure_batched
     from pregrasp.feasibility.wrench_config import WrenchConfig
     from pregrasp.feasibility.wrench_qp import wrench_closure_qp
 
@@ -77,17 +77,44 @@ def _bench_wrench(args) -> int:
     cfg = WrenchConfig()
     wrench_closure_batched(points[:64], normals[:64], cfg)
     t = time.perf_counter()
+    bt = wrench_closure_batched(points, normals, cfg, chunk=B)
+    t_one = time.perf_counter() - t
+    t = time.perf_counter()
     bt = wrench_closure_batched(points, normals, cfg)
     t_b = time.perf_counter() - t
+    par = _wrench_processes(points, normals, cfg, args.workers) if args.workers > 1 else None
     n_ref = min(B, args.reference)
     t = time.perf_counter()
     qp = wrench_closure_qp(points[:n_ref], normals[:n_ref], cfg)
     t_q = time.perf_counter() - t
-    res = {"batch": B, "contacts": n, "batched_checks_per_s": B / t_b, "proxsuite_checks_per_s": n_ref / t_q,
+    res = {"batch": B, "contacts": n, "chunk": CHUNK, "batched_checks_per_s": B / t_b,
+           "unchunked_checks_per_s": B / t_one, "proxsuite_checks_per_s": n_ref / t_q,
            "speedup": (B / t_b) / (n_ref / t_q), "feasible_fraction": float(bt.feasible.mean()),
+           **({"workers": args.workers, "parallel_checks_per_s": par,
+               "parallel_speedup": par / (n_ref / t_q)} if par else {}),
            "agreement_with_reference": float((bt.feasible[:n_ref] == qp.feasible).mean()),
            "undecided": int(bt.undecided.sum())}
     return report("wrench", res, args.out)
+
+
+def _wrench_part(a) -> int:
+    from pregrasp.feasibility.wrench_batched import wrench_closure_batched
+
+    return int(wrench_closure_batched(*a).feasible.sum())
+
+
+def _wrench_processes(points: np.ndarray, normals: np.ndarray, cfg, workers: int) -> float:
+    """Checks per second with the batch split over ``workers`` processes (started and warmed
+    before the clock runs), as datagen's cells run on the local executor."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as ex:
+        list(ex.map(_wrench_part, [(points[:64], normals[:64], cfg)] * workers))
+        parts = np.array_split(np.arange(len(points)), workers)
+        t = time.perf_counter()
+        list(ex.map(_wrench_part, [(points[i], normals[i], cfg) for i in parts]))
+        return len(points) / (time.perf_counter() - t)
 
 
 def report(name: str, res: dict, out: str | None) -> int:
@@ -111,6 +138,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     wr.add_argument("--batch", type=int, default=20000)
     wr.add_argument("--contacts", type=int, default=5)
     wr.add_argument("--reference", type=int, default=2000, help="grasps solved one by one for the baseline")
+    wr.add_argument("--workers", type=int, default=2, help="processes for the parallel figure (1: none)")
     wr.add_argument("--out")
     wr.set_defaults(func=_bench_wrench)
     # stage packages add their own benchmarks through this entry-point group

@@ -94,9 +94,18 @@ def _simplex(T: np.ndarray, basis: np.ndarray, allowed: np.ndarray, artificial_f
     return stuck
 
 
+CHUNK = 512
+"""Tableaus pivoted together. Every pivot sweeps the whole working set several times; at 512
+grasps (about 1.4 MB of tableau for 5 contacts) that set stays in cache, while 20,000 at once
+(56 MB) makes each sweep a trip to memory: measured 21k against 11.6k checks/s on one core,
+with smaller chunks losing again to the per-pivot interpreter overhead (``pregrasp bench wrench``)."""
+
+
 def wrench_closure_batched(points: np.ndarray, normals: np.ndarray, cfg: WrenchConfig = WrenchConfig(),
-                           max_iter: int = 200, margin_tol: float = 1e-7, dantzig_iters: int = 40) -> WrenchResult:
-    """Wrench closure for a batch: ``points``, ``normals`` (B, n, 3), object frame.
+                           max_iter: int = 200, margin_tol: float = 1e-7, dantzig_iters: int = 40,
+                           chunk: int = CHUNK) -> WrenchResult:
+    """Wrench closure for a batch: ``points``, ``normals`` (B, n, 3), object frame, solved
+    ``chunk`` grasps at a time (:data:`CHUNK`).
 
     ``residual`` is the net wrench of the returned forces over ``f_min`` (0 up to rounding for
     feasible grasps); ``margin`` is ``n t*`` (0 when not in closure); ``undecided`` flags the
@@ -104,6 +113,17 @@ def wrench_closure_batched(points: np.ndarray, normals: np.ndarray, cfg: WrenchC
     """
     points = np.asarray(points, float)
     normals = np.asarray(normals, float)
+    if len(points) > chunk:
+        parts = [_closure(points[s:s + chunk], normals[s:s + chunk], cfg, max_iter, margin_tol, dantzig_iters)
+                 for s in range(0, len(points), chunk)]
+        return WrenchResult(**{f: np.concatenate([getattr(r, f) for r in parts])
+                               for f in ("feasible", "residual", "forces", "undecided", "margin")})
+    return _closure(points, normals, cfg, max_iter, margin_tol, dantzig_iters)
+
+
+def _closure(points: np.ndarray, normals: np.ndarray, cfg: WrenchConfig, max_iter: int, margin_tol: float,
+             dantzig_iters: int) -> WrenchResult:
+    """:func:`wrench_closure_batched` on one chunk."""
     normals = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     B, n, _ = points.shape
     A = edge_wrench_matrix(points, normals, cfg.mu)  # (B, 6, 4n)
