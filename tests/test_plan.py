@@ -165,7 +165,8 @@ def test_all_scenarios_load_without_overlap():
     from pregrasp.manifest.scenario_registry import scenario_names
 
     names = scenario_names()
-    assert len(names) == 8
+    paper = {"bookshelf", "ruler", "keyboard", "cardboard", "plate", "food_container", "spice_rack", "pencil_box"}
+    assert paper <= set(names) and all(n in paper or n.startswith("sanity_") for n in names)
     for n in names:
         s = load_scene(n, PARAMS)
         v = s.obj.vertices @ s.object_pose[:3, :3].T + s.object_pose[:3, 3]
