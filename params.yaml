@@ -85,6 +85,7 @@ train:
     candidates: 4096      # ... among this many random ones in the cell's context
     variant: full         # the score variant mined (the planner's)
     min_spacing_m: 0.01   # picked conditions at least this far apart
+    balanced: true        # the modes take turns (one ranking over all made the score shun two-finger grasps)
   pretrain:
     queries_per_cloud: 64
     clouds_per_context: 4   # point subsets (and query sets) per object, scale and context

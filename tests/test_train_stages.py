@@ -241,7 +241,7 @@ class _FakeScore:
         self.net = _FakeScoreNet(target)
 
 
-def test_mining_picks_the_most_confident_spaced_conditions(cell_and_batch):
+def test_mining_picks_the_most_confident_spaced_conditions_of_each_mode(cell_and_batch):
     from train.cvae import INVALID_TOKEN, MODES
     from train.label_mining import MiningConfig, mine_conditions, random_conditions
 
@@ -253,14 +253,20 @@ def test_mining_picks_the_most_confident_spaced_conditions(cell_and_batch):
     # the same candidates, drawn again from the same generator state
     cm, ct, _ = random_conditions(pts, np.flatnonzero(cell.clear_of_obstacles), 512, np.random.default_rng(3))
     all_s = np.exp(-np.linalg.norm(ct - target, axis=1))
-    assert len(modes) == 5 and np.isclose(s[0], all_s.max(), atol=1e-6)
-    assert np.all(np.diff(s) <= 1e-9)  # best first
-    assert not np.any(modes == MODES.index("index"))  # index-only conditions carry the thumb token: lowest
+    assert len(modes) == 5
+    assert list(np.bincount(modes, minlength=3)) == [2, 2, 1]  # the modes take turns: thumb, index, both, ...
+    for m in range(3):
+        mine = np.flatnonzero(modes == m)
+        assert np.isclose(s[mine[0]], all_s[cm == m].max(), atol=1e-6)  # each mode's best first
+        assert np.all(np.diff(s[mine]) <= 1e-9)
     eligible = cell.pts[cell.clear_of_obstacles]
     for i in range(5):
-        assert np.min(np.linalg.norm(eligible - thumb[i], axis=1)) < 1e-9  # on a touchable surface sample
+        given = index[i] if modes[i] == MODES.index("index") else thumb[i]
+        assert np.min(np.linalg.norm(eligible - given, axis=1)) < 1e-9  # on a touchable surface sample
         if modes[i] == MODES.index("thumb"):
             assert np.all(index[i] == INVALID_TOKEN)
+        if modes[i] == MODES.index("index"):
+            assert np.all(thumb[i] == INVALID_TOKEN)
         for j in range(i):
             if modes[i] == modes[j]:
                 assert max(np.abs(thumb[i] - thumb[j]).max(), np.abs(index[i] - index[j]).max()) >= 0.01
@@ -299,3 +305,14 @@ def test_mining_round_labels_and_retrains_on_both_sets(tmp_path, hand):
     (tmp_path / "score2").rename(tmp_path / "models" / "score")
     assert score_label_dirs(tmp_path / "models") == [tmp_path / "models" / "labels", tmp_path / "models" / "mined"]
     assert score_label_dirs(tmp_path) == [tmp_path / "labels"]  # a score function from before: one set
+
+
+def test_unbalanced_mining_is_one_ranking(cell_and_batch):
+    from train.label_mining import MiningConfig, mine_conditions, random_conditions
+
+    cell, _ = cell_and_batch
+    target = cell.pts[np.flatnonzero(cell.clear_of_obstacles)[0]]
+    cfg = MiningConfig(per_cell=4, candidates=512, balanced=False)
+    _, _, _, s = mine_conditions(_FakeScore(target), cell.pts, cell, 64, cfg, np.random.default_rng(3), 0)
+    cm, ct, _ = random_conditions(cell.pts, np.flatnonzero(cell.clear_of_obstacles), 512, np.random.default_rng(3))
+    assert np.isclose(s[0], np.exp(-np.linalg.norm(ct - target, axis=1)).max()) and np.all(np.diff(s) <= 1e-9)

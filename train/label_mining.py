@@ -31,18 +31,24 @@ class MiningConfig:
     """``train.mining``: one round of hard-negative conditions per label cell."""
 
     per_cell: int = 6
-    """Conditions labelled per cell (the highest-scored distinct candidates)."""
+    """Conditions labelled per cell: the highest-scored distinct candidates of each mode in turn
+    (thumb, index, both), so every mode's own false positives are corrected. Measured with one
+    ranking over all modes: 82 % of the picks were two-finger conditions, and the retrained score
+    function then scored a cracker box's dataset grasps (label 1.0) at 0.04 while one-finger
+    conditions kept 0.36, so the planner turned to one-finger contacts, whose completions fail."""
     candidates: int = 4096
     """Random conditions scored per cell to pick them from."""
     variant: str = "full"
     """Score variant whose confidence is mined (the planner's ``plan.score_variant``)."""
     min_spacing_m: float = 0.01
     """Picked conditions differ from each other by at least this much (thumb or index), metres."""
+    balanced: bool = True
+    """Take the modes in turn (see ``per_cell``); false: one ranking over all modes."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "MiningConfig":
         kw = {k: v for k, v in (d or {}).items() if k in cls.__dataclass_fields__}
-        conv = {"per_cell": int, "candidates": int, "variant": str}
+        conv = {"per_cell": int, "candidates": int, "variant": str, "balanced": bool}
         return cls(**{k: conv.get(k, float)(v) for k, v in kw.items()})
 
 
@@ -62,7 +68,8 @@ def mine_conditions(score_model, points_obj: np.ndarray, cell, cloud_points: int
                     rng: np.random.Generator, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(modes (k,), thumb (k, 3), index (k, 3), scores (k,)) of the ``cfg.per_cell`` random
     conditions ``score_model`` (a LitScore) ranks highest in ``cell`` (a PreparedCell: its surface
-    samples ``pts``, pose ``T`` and boxes), object frame, at least ``min_spacing_m`` apart."""
+    samples ``pts``, pose ``T`` and boxes), object frame, taken from each mode in turn (the
+    best of each mode first), those of one mode at least ``min_spacing_m`` apart."""
     eligible = np.flatnonzero(cell.clear_of_obstacles)
     if len(eligible) == 0:
         return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
@@ -75,12 +82,16 @@ def mine_conditions(score_model, points_obj: np.ndarray, cell, cloud_points: int
     feat = net.features(torch.as_tensor(cloud[None], dtype=torch.float32))
     cond = torch.as_tensor(np.concatenate([thumb, index], 1), dtype=torch.float32)
     s = net.score(feat.expand(len(cond), -1), cond).double().numpy()
+    order = [int(i) for i in np.argsort(-s, kind="stable")]
+    ranked = [[i for i in order if modes[i] == m] for m in range(len(MODES))] if cfg.balanced else [order]
     picked: list[int] = []
-    for i in np.argsort(-s, kind="stable"):
-        if all(modes[i] != modes[j] or max(np.abs(thumb[i] - thumb[j]).max(), np.abs(index[i] - index[j]).max())
-               >= cfg.min_spacing_m for j in picked):
-            picked.append(int(i))
-        if len(picked) == cfg.per_cell:
-            break
+    while len(picked) < cfg.per_cell and any(ranked):
+        for queue in ranked:  # one pick per mode in turn (or from the one ranking)
+            while queue and len(picked) < cfg.per_cell:
+                i = queue.pop(0)
+                if all(modes[j] != modes[i] or max(np.abs(thumb[i] - thumb[j]).max(), np.abs(index[i] - index[j]).max())
+                       >= cfg.min_spacing_m for j in picked):
+                    picked.append(i)
+                    break
     p = np.asarray(picked, np.int64)
     return modes[p], thumb[p], index[p], s[p]
