@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from pregrasp.geometry.environment_distance import box_arrays
 from train.clouds import context_cloud
 from train.cvae import INVALID_TOKEN, MODES
 
@@ -74,10 +75,7 @@ def mine_conditions(score_model, points_obj: np.ndarray, cell, cloud_points: int
     if len(eligible) == 0:
         return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
     modes, thumb, index = random_conditions(cell.pts, eligible, cfg.candidates, rng)
-    boxes = cell.ctx.boxes
-    bp = np.stack([b.pose for b in boxes]) if boxes else None
-    bh = np.stack([b.half_extents_m for b in boxes]) if boxes else None
-    cloud = context_cloud(points_obj, cell.T, bp, bh, cloud_points, seed)
+    cloud = context_cloud(points_obj, cell.T, *box_arrays(cell.ctx.boxes), cloud_points, seed)
     net = score_model.net
     feat = net.features(torch.as_tensor(cloud[None], dtype=torch.float32))
     cond = torch.as_tensor(np.concatenate([thumb, index], 1), dtype=torch.float32)

@@ -28,7 +28,7 @@ from torch.utils.data import DataLoader, TensorDataset
 
 from datagen.contexts import CONTEXTS, make_context
 from pregrasp.errors import StageError
-from pregrasp.geometry.environment_distance import OCCLUSION_M, box_distance, ray_clearance
+from pregrasp.geometry.environment_distance import OCCLUSION_M, box_arrays, box_distance, ray_clearance
 from pregrasp.io.atomic_write import write_json
 from train.clouds import D_MAX_M, context_cloud
 from train.fitting import make_trainer, save_checkpoint, seed_all
@@ -40,8 +40,7 @@ from train.train_params import stage_hash, train_section
 
 def clearance_samples(obj, object_pose, boxes, n_points: int, n_queries: int, seed: int):
     """(cloud (n_points, 4), queries (n_queries, 6) object frame, targets (n_queries,) in [0, 1])."""
-    poses = np.stack([b.pose for b in boxes]) if boxes else np.zeros((0, 4, 4))
-    half = np.stack([b.half_extents_m for b in boxes]) if boxes else np.zeros((0, 3))
+    poses, half = box_arrays(boxes)
     cloud = context_cloud(obj.points, object_pose, poses, half, n_points, seed)
     R, t = object_pose[:3, :3], object_pose[:3, 3]
     pw, nw = obj.points @ R.T + t, obj.normals @ R.T

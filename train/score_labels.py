@@ -29,6 +29,7 @@ from datagen.shard_io import cell_key, read_json_record
 from datagen.stage import cell_seed
 from pregrasp.errors import StageError
 from pregrasp.executor import Failure, make_executor
+from pregrasp.geometry.environment_distance import box_arrays
 from pregrasp.io.atomic_write import atomic_path, write_json
 from pregrasp.io.content_hash import file_sha256
 from train.cvae import INVALID_TOKEN, MODES
@@ -153,11 +154,10 @@ def label_cell(job: _Job) -> dict:
         labels[i] = f.mean()
     thumb[modes == MODES.index("index")] = INVALID_TOKEN
     index[modes == MODES.index("thumb")] = INVALID_TOKEN
+    box_poses, box_half = box_arrays(cell.ctx.boxes)
     arrays = {"mode": modes.astype(np.int64), "thumb": thumb, "index": index, "label": labels,
-              "from_dataset": from_ds, "object_pose": cell.T,
-              "env_box_poses": np.stack([b.pose for b in cell.ctx.boxes]) if cell.ctx.boxes else np.zeros((0, 4, 4)),
-              "env_box_half_extents": np.stack([b.half_extents_m for b in cell.ctx.boxes]) if cell.ctx.boxes
-              else np.zeros((0, 3)), "scale": np.asarray(c.scale, float)}
+              "from_dataset": from_ds, "object_pose": cell.T, "env_box_poses": box_poses,
+              "env_box_half_extents": box_half, "scale": np.asarray(c.scale, float)}
     shards = Path(job.out) / SHARDS
     npz = shards / f"{c.key}.npz"
     with atomic_path(npz) as tmp:

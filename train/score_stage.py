@@ -28,23 +28,31 @@ from train.score_net import VARIANTS
 from train.train_params import stage_hash, train_section
 
 
-def label_sets_hash(labels_dirs) -> str:
-    """The hash a score function fitted on these label folders records as its upstream: the one
-    folder's own hash, or (several folders, e.g. a mining round) the hash of their hashes in order."""
-    dirs = [labels_dirs] if isinstance(labels_dirs, (str, Path)) else list(labels_dirs)
-    hashes = [read_json_record(Path(d) / MANIFEST, {"params_hash": str}, format_version=None)["params_hash"]
-              for d in dirs]
+def label_dirs(labels_dirs) -> list[Path]:
+    """One label folder or several, as a list of paths."""
+    return [Path(labels_dirs)] if isinstance(labels_dirs, (str, Path)) else [Path(d) for d in labels_dirs]
+
+
+def _combined_hash(hashes: list[str]) -> str:
+    """The one folder's own hash, or (several folders, e.g. a mining round) the hash of their hashes in order."""
     return hashes[0] if len(hashes) == 1 else params_hash({"label_sets": hashes})
+
+
+def label_sets_hash(labels_dirs) -> str:
+    """The hash a score function fitted on these label folders records as its upstream."""
+    return _combined_hash([read_json_record(d / MANIFEST, {"params_hash": str}, format_version=None)["params_hash"]
+                           for d in label_dirs(labels_dirs)])
 
 
 def load_labels(labels_dirs, params: dict, bank: ObjectBank):
     """(clouds (U, N, 4) one per label cell, cloud index (n,), conditions (n, 6), labels (n,), cell
     keys (U,), labels hash) over one label folder or several (their cells in order)."""
-    dirs = [Path(labels_dirs)] if isinstance(labels_dirs, (str, Path)) else [Path(d) for d in labels_dirs]
+    dirs = label_dirs(labels_dirs)
     n_pts, seed = int(params["train"]["cloud_points"]), int(params["train"]["seed"])
-    clouds, idx, cond, y, keys = [], [], [], [], []
+    clouds, idx, cond, y, keys, hashes = [], [], [], [], [], []
     for labels_dir in dirs:
         m = read_json_record(labels_dir / MANIFEST, {"params_hash": str, "cells": list}, format_version=None)
+        hashes.append(m["params_hash"])
         for row in m["cells"]:
             u = len(clouds)
             z = np.load(labels_dir / SHARDS / f"{row['cell_key']}.npz")
@@ -57,7 +65,7 @@ def load_labels(labels_dirs, params: dict, bank: ObjectBank):
     if not clouds:
         raise StageError("no score labels (run the score_labels stage first)", path=dirs[0] / MANIFEST)
     return (np.stack(clouds), np.concatenate(idx), np.concatenate(cond), np.concatenate(y), keys,
-            label_sets_hash(dirs))
+            _combined_hash(hashes))
 
 
 def run_train_score(params: dict, labels_dir, pretrain_dir: Path, out: Path, params_path=None,
@@ -79,8 +87,7 @@ def run_train_score(params: dict, labels_dir, pretrain_dir: Path, out: Path, par
     clouds_t = torch.as_tensor(clouds).float()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    dirs = [labels_dir] if isinstance(labels_dir, (str, Path)) else list(labels_dir)
-    metrics = {"params_hash": phash, "label_sets": [Path(d).name for d in dirs],
+    metrics = {"params_hash": phash, "label_sets": [d.name for d in label_dirs(labels_dir)],
                "labels": {"train": int(tr.sum()), "val": int(val.sum()),
                                                 "mean_label": round(float(y.mean()), 4)}, "variants": {}}
     baseline = score_metrics(y[val], np.full(int(val.sum()), y[tr].mean()))

@@ -15,6 +15,15 @@ OCCLUSION_M = 0.008
 clearance): it counts as occluded."""
 
 
+def box_arrays(boxes) -> tuple[np.ndarray, np.ndarray]:
+    """(poses (K, 4, 4), half extents (K, 3)) of boxes with ``pose`` and ``half_extents_m`` (a
+    list of :class:`~pregrasp.hand.hand_geometry.Box`), the form the functions here take; empty
+    arrays for none."""
+    if not boxes:
+        return np.zeros((0, 4, 4)), np.zeros((0, 3))
+    return np.stack([b.pose for b in boxes]), np.stack([b.half_extents_m for b in boxes])
+
+
 def box_distance(points_w: np.ndarray, box_poses: np.ndarray, box_half_extents: np.ndarray) -> np.ndarray:
     """Signed distance (N,) metres from world points (N, 3) to the nearest of K boxes.
 
