@@ -25,6 +25,7 @@ from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
 from plan.rollout import MODE_NAMES, PathSimulator
 from pregrasp.errors import SimulationError
+from pregrasp.feasibility.wrench_config import WrenchConfig
 from train.clouds import object_cloud
 from train.completion import CompletionCheck, certify_completions, complete, contact_mask, given_fingers
 
@@ -140,12 +141,27 @@ def scene_graph(scene, sf, top_percent: float, seed: int):
     return tri, build_graph(tri, s_c, s_n, top_percent)
 
 
+def scene_score(scene, models: Models, params: dict, seed: int):
+    """The score function the planner ranks by in ``scene``: f_theta, times the closure prior of
+    the scene's object when ``plan.closure_prior.enabled`` (:mod:`plan.closure_prior`)."""
+    from plan.closure_prior import ClosurePrior, ClosurePriorConfig
+
+    cfg = ClosurePriorConfig.from_dict(params["plan"].get("closure_prior"))
+    if not cfg.enabled:
+        return models.score
+    dg = params.get("datagen", {})
+    wcfg = WrenchConfig(mu=float(dg.get("mu", 0.5)), f_min_N=float(dg.get("f_min_N", 0.5)))
+    cloud = object_cloud(scene.obj.points, models.cloud_points, 0)
+    return models.score.with_prior(ClosurePrior(models.cvae, cloud, scene.obj.points, scene.obj.normals, wcfg,
+                                                cfg.samples, seed))
+
+
 def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) -> PlanResult:
     pc = params["plan"]
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    tri, g = scene_graph(scene, models.score, float(pc["top_percent"]), seed)
-    sf = models.score
+    sf = scene_score(scene, models, params, seed)
+    tri, g = scene_graph(scene, sf, float(pc["top_percent"]), seed)
     paths = best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]))
     t_graph = time.perf_counter() - t0
     tip_cfg = FingertipConfig.from_dict(pc.get("fingertip"))
@@ -222,4 +238,4 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
     return result
 
 
-__all__ = ["MODE_NAMES", "Models", "PlanResult", "plan_scene"]
+__all__ = ["MODE_NAMES", "Models", "PlanResult", "plan_scene", "scene_score"]

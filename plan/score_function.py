@@ -28,9 +28,20 @@ class ScoreFunction:
     one thing the data says for certain about such pairs.
     """
 
-    def __init__(self, model, n_points: int, seed: int = 0, reach_m: float | None = None):
+    def __init__(self, model, n_points: int, seed: int = 0, reach_m: float | None = None, prior=None):
         self.model, self.n_points, self.seed = model.eval(), int(n_points), int(seed)
         self.reach_m = reach_m
+        self.prior = prior
+        """Optional factor ``conds (B, 6) -> (B,)`` every score is multiplied by (the closure prior,
+        :mod:`plan.closure_prior`); set per scene with :meth:`with_prior`."""
+
+    def with_prior(self, prior) -> "ScoreFunction":
+        """This score function with ``prior`` (None: none) multiplied into its scores."""
+        return ScoreFunction(self.model, self.n_points, self.seed, self.reach_m, prior)
+
+    def prior_of(self, conds: np.ndarray) -> np.ndarray:
+        """(B,) the prior factor of conditions (B, 6); ones without a prior."""
+        return np.ones(len(conds)) if self.prior is None else np.asarray(self.prior(conds), float)
 
     def cloud(self, points_obj: np.ndarray, object_pose: np.ndarray | None, box_poses=None, box_half=None
               ) -> np.ndarray:
@@ -43,8 +54,10 @@ class ScoreFunction:
         return self.model.net.features(torch.as_tensor(np.asarray(clouds), dtype=torch.float32))
 
     @torch.no_grad()
-    def scores(self, feat: torch.Tensor, conds: np.ndarray, chunk: int = 65536) -> np.ndarray:
-        """Scores (B,) for one encoding (F,) or per-row encodings (B, F) and conditions (B, 6)."""
+    def scores(self, feat: torch.Tensor, conds: np.ndarray, chunk: int = 8192, with_prior: bool = True
+               ) -> np.ndarray:
+        """Scores (B,) for one encoding (F,) or per-row encodings (B, F) and conditions (B, 6),
+        times the prior unless ``with_prior`` is False."""
         c = torch.as_tensor(np.asarray(conds), dtype=torch.float32)
         out = []
         for i in range(0, len(c), chunk):
@@ -56,4 +69,6 @@ class ScoreFunction:
             cn = np.asarray(conds, float)
             both = (cn[:, 0] < INVALID_TOKEN / 2) & (cn[:, 3] < INVALID_TOKEN / 2)
             res = np.where(both & (np.linalg.norm(cn[:, :3] - cn[:, 3:], axis=1) > self.reach_m), 0.0, res)
+        if with_prior and self.prior is not None and len(res):
+            res = res * self.prior_of(conds)
         return res

@@ -6,7 +6,7 @@ import lightning as L
 import torch
 
 from train.pointnet2 import EncoderConfig
-from train.score_net import VARIANTS, ScoreNet
+from train.score_net import VARIANTS, LocalConfig, ScoreNet
 
 
 class LitScore(L.LightningModule):
@@ -17,10 +17,11 @@ class LitScore(L.LightningModule):
     MSE for all four). Cross-entropy keeps a gradient there; MSE stays the reported metric.
     A frozen encoder (pretrained variants) runs without gradients."""
 
-    def __init__(self, encoder: dict, hidden: list, variant: str, lr: float, params_hash: str, kind: str = "score"):
+    def __init__(self, encoder: dict, hidden: list, variant: str, lr: float, params_hash: str, kind: str = "score",
+                 local: dict | None = None):
         super().__init__()
         self.save_hyperparameters()
-        self.net = ScoreNet(EncoderConfig.from_dict(encoder), variant, tuple(hidden))
+        self.net = ScoreNet(EncoderConfig.from_dict(encoder), variant, tuple(hidden), LocalConfig.from_dict(local))
         self.frozen = VARIANTS[variant][1]
         self.clouds: torch.Tensor | None = None
         self._features: torch.Tensor | None = None  # frozen encoder: every cloud encoded once

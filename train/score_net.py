@@ -15,14 +15,27 @@ variant        encoder input        encoder
 
 ``no_shape`` still uses xyz to sample and group points (PointNet++ needs neighbourhoods) but
 no MLP sees a coordinate: the features are built from distance values alone.
+
+Contact-local features (``train.score.local``, off by default; not in the paper): the paper
+feeds the MLP one global encoding and the raw fingertip positions, so the network must infer from
+a 256-number shape code whether a thumb-index pair sits on opposing faces, near an edge or next
+to an obstacle. With a few thousand labels it does not (measured: see the training note). With
+``local`` on, each given fingertip also gets a small PointNet over the cloud points within
+``radius_m`` of it (their offsets, as the variant's layout allows, and their environment
+distance), and the head sees the thumb-index offset too. This module trains with the head, also
+when the encoder is frozen. ``features`` then returns the global encoding followed by the
+flattened cloud, so the planner's one-encoding-many-conditions calls stay as they are.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 from torch import nn
 
-from train.cvae import encode_condition
+from train.cvae import INVALID_TOKEN, POSITION_SCALE_M, encode_condition
+from train.point_ops import ball_query, gather
 from train.pointnet2 import EncoderConfig, PointNet2Encoder, mlp
 
 LAYOUTS = {"xyz_sdf": (1, True), "xyz": (0, True), "sdf": (1, False)}
@@ -30,6 +43,54 @@ LAYOUTS = {"xyz_sdf": (1, True), "xyz": (0, True), "sdf": (1, False)}
 VARIANTS = {"full": ("xyz_sdf", True), "no_sdf": ("xyz", True), "no_shape": ("sdf", True),
             "no_pretrain": ("xyz_sdf", False)}
 """Variant -> (encoder layout, pretrained and frozen)."""
+
+
+@dataclass(frozen=True)
+class LocalConfig:
+    """``params.yaml: train.score.local``: the contact-local features (module docstring)."""
+
+    enabled: bool = False
+    radius_m: float = 0.03
+    neighbours: int = 16
+    mlp: tuple[int, ...] = (32, 64)
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "LocalConfig":
+        d = dict(d or {})
+        unknown = set(d) - set(cls.__dataclass_fields__)
+        if unknown:
+            raise ValueError(f"unknown train.score.local keys {sorted(unknown)}")
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+
+
+class ContactLocal(nn.Module):
+    """Per given fingertip, a max-pooled MLP over the cloud points within ``radius_m`` of it:
+    clouds (B, N, 4) and conditions (B, 6) -> (B, 2 * mlp[-1] + 4); an absent finger's part is
+    zeros. The last four numbers: thumb minus index (scaled like the positions the head sees) and
+    its length, zeros unless both fingers are given."""
+
+    def __init__(self, cfg: LocalConfig, layout: str):
+        super().__init__()
+        in_feat, use_xyz = LAYOUTS[layout]
+        self.cfg, self.in_feat, self.use_xyz = cfg, in_feat, use_xyz
+        self.mlp = mlp([in_feat + (3 if use_xyz else 0), *cfg.mlp])
+        self.out_dim = 2 * cfg.mlp[-1] + 4
+
+    def forward(self, clouds: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        tips = cond.reshape(-1, 2, 3)
+        present = (tips.abs() < INVALID_TOKEN / 2).all(-1)  # (B, 2)
+        safe = torch.where(present[..., None], tips, torch.zeros_like(tips))
+        xyz = clouds[..., :3]
+        idx = ball_query(xyz, safe, self.cfg.radius_m, self.cfg.neighbours)  # (B, 2, k)
+        parts = []
+        if self.use_xyz:
+            parts.append((gather(xyz, idx) - safe[:, :, None]) / self.cfg.radius_m)
+        if self.in_feat:
+            parts.append(gather(clouds[..., 3:3 + self.in_feat], idx))
+        f = self.mlp(torch.cat(parts, -1)).max(dim=2).values * present[..., None]  # (B, 2, C)
+        both = present.all(-1, keepdim=True).to(cond.dtype)
+        d = (safe[:, 0] - safe[:, 1]) / POSITION_SCALE_M * both
+        return torch.cat([f.reshape(len(f), -1), d, d.norm(dim=-1, keepdim=True)], -1)
 
 
 def make_encoder(enc: EncoderConfig, layout: str) -> PointNet2Encoder:
@@ -40,20 +101,30 @@ def make_encoder(enc: EncoderConfig, layout: str) -> PointNet2Encoder:
 class ScoreNet(nn.Module):
     """Clouds (B, N, 4) and conditions (B, 6) -> scores (B,) in [0, 1]."""
 
-    def __init__(self, enc: EncoderConfig, variant: str, hidden: tuple[int, ...] = (512, 512, 256)):
+    def __init__(self, enc: EncoderConfig, variant: str, hidden: tuple[int, ...] = (512, 512, 256),
+                 local: LocalConfig = LocalConfig()):
         super().__init__()
         if variant not in VARIANTS:
             raise ValueError(f"unknown score variant {variant!r}; expected one of {sorted(VARIANTS)}")
-        self.variant = variant
+        self.variant, self.enc_dim = variant, enc.out_dim
         self.encoder = make_encoder(enc, VARIANTS[variant][0])
-        self.head = mlp([enc.out_dim + 8, *hidden, 1], last_relu=False)
+        self.local = ContactLocal(local, VARIANTS[variant][0]) if local.enabled else None
+        extra = self.local.out_dim if self.local is not None else 0
+        self.head = mlp([enc.out_dim + 8 + extra, *hidden, 1], last_relu=False)
 
     def features(self, clouds: torch.Tensor) -> torch.Tensor:
-        return self.encoder(clouds)
+        """(B, F) encodings of clouds (B, N, 4); with contact-local features the flattened cloud
+        follows (B, F + 4 N), for :meth:`logit` to group around the fingertips."""
+        g = self.encoder(clouds)
+        return g if self.local is None else torch.cat([g, clouds.reshape(len(clouds), -1)], -1)
 
     def logit(self, feat: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
-        """Logits (B,) for cloud features (B, F) and conditions (B, 6)."""
-        return self.head(torch.cat([feat, encode_condition(cond)], -1))[..., 0]
+        """Logits (B,) for cloud features (B, F) (from :meth:`features`) and conditions (B, 6)."""
+        g = feat[:, :self.enc_dim]
+        parts = [g, encode_condition(cond)]
+        if self.local is not None:
+            parts.append(self.local(feat[:, self.enc_dim:].reshape(len(feat), -1, 4), cond))
+        return self.head(torch.cat(parts, -1))[..., 0]
 
     def score(self, feat: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         return torch.sigmoid(self.logit(feat, cond))

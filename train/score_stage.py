@@ -100,7 +100,7 @@ def run_train_score(params: dict, labels_dir, pretrain_dir: Path, out: Path, par
     for i, v in enumerate(variants):
         seed_all(int(tc["seed"]) + i)
         model = LitScore(encoder=tc["encoder"], hidden=list(sc["hidden"]), variant=v, lr=float(sc["lr"]),
-                         params_hash=phash)
+                         params_hash=phash, local=sc.get("local"))
         layout, pretrained = VARIANTS[v]
         if pretrained:
             enc = load_model(Path(pretrain_dir) / f"encoder_{layout}.ckpt", "pretrain")

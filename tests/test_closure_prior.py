@@ -1,0 +1,100 @@
+"""The planner's closure prior (plan.closure_prior): the spacing and wrench part of a score label."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from plan.closure_prior import ClosurePrior, ClosurePriorConfig, closure_rate  # noqa: E402
+from pregrasp.feasibility.wrench_config import WrenchConfig  # noqa: E402
+from train.cvae import INVALID_TOKEN  # noqa: E402
+
+HALF = np.array([0.03, 0.08, 0.10])  # a 6 x 16 x 20 cm box
+
+
+def _box_samples(step=0.01):
+    """Surface samples (M, 3) and outward normals of the box, on a grid."""
+    pts, nrm = [], []
+    for ax in range(3):
+        others = [a for a in range(3) if a != ax]
+        u = np.arange(-HALF[others[0]], HALF[others[0]] + 1e-9, step)
+        v = np.arange(-HALF[others[1]], HALF[others[1]] + 1e-9, step)
+        uu, vv = np.meshgrid(u, v)
+        for sign in (-1.0, 1.0):
+            p = np.zeros((uu.size, 3))
+            p[:, others[0]], p[:, others[1]], p[:, ax] = uu.ravel(), vv.ravel(), sign * HALF[ax]
+            n = np.zeros_like(p)
+            n[:, ax] = sign
+            pts.append(p), nrm.append(n)
+    return np.concatenate(pts), np.concatenate(nrm)
+
+
+def _rate(tips, active=np.ones(5, bool)):
+    from scipy.spatial import cKDTree
+
+    pts, nrm = _box_samples()
+    return closure_rate(np.asarray(tips, float)[:, None], active, pts, nrm, cKDTree(pts), WrenchConfig(mu=0.5, f_min_N=0.5))
+
+
+PINCH = [[-0.03, 0.0, 0.05], [0.03, 0.02, 0.06], [0.03, 0.0, 0.04], [0.03, -0.02, 0.05], [0.03, -0.04, 0.06]]
+ONE_FACE = [[0.03, y, 0.05] for y in (-0.06, -0.03, 0.0, 0.03, 0.06)]
+INDEX_PINCH = [[0.0, 0.0, 0.0], [-0.03, 0.0, 0.05]] + PINCH[2:]  # the index opposes; no thumb
+
+
+def test_closure_rate_tells_a_pinch_from_fingers_on_one_face_and_from_stacked_fingers():
+    stacked = [list(p) for p in PINCH]
+    stacked[3] = [0.03, 0.0, 0.045]  # 5 mm from the middle finger: fails the spacing rule
+    r = _rate([PINCH, ONE_FACE, stacked])
+    np.testing.assert_allclose(r, [1.0, 0.0, 0.0])
+
+
+def test_closure_rate_only_counts_the_contacting_fingers():
+    # the thumb alone opposes; without it the four fingers on one face cannot close
+    active = np.array([False, True, True, True, True])
+    np.testing.assert_allclose(_rate([PINCH], active), [0.0])
+    np.testing.assert_allclose(_rate([PINCH]), [1.0])
+
+
+class _FakeGenerator:
+    """Returns fixed completions, like a LitCvae of ``mode`` that does not predict the absent finger."""
+
+    def __init__(self, mode, tips):
+        self.mode, self.tips, self.calls = mode, torch.as_tensor(np.asarray(tips, float)), []
+
+    def complete(self, cloud, thumb, index, n, generator=None):
+        self.calls.append(len(thumb))
+        return self.tips[None, None].expand(len(thumb), n, -1, -1)
+
+
+def test_prior_sends_each_condition_to_its_mode_generator():
+    pts, nrm = _box_samples()
+    gens = {"both": _FakeGenerator("both", PINCH), "thumb": _FakeGenerator("thumb", ONE_FACE),
+            "index": _FakeGenerator("index", INDEX_PINCH)}
+    prior = ClosurePrior(gens, np.zeros((16, 3)), pts, nrm, WrenchConfig(), samples=3)
+    tok = [INVALID_TOKEN] * 3
+    conds = np.array([PINCH[0] + PINCH[1], PINCH[0] + tok, tok + PINCH[1], PINCH[0] + PINCH[1]])
+    np.testing.assert_allclose(prior(conds), [1.0, 0.0, 1.0, 1.0])
+    assert gens["both"].calls == [2] and gens["thumb"].calls == [1] and gens["index"].calls == [1]
+
+
+def test_score_function_multiplies_the_prior_in_and_config_rejects_unknown_keys():
+    from plan.score_function import ScoreFunction
+
+    class Net(torch.nn.Module):
+        def score(self, f, c):
+            return torch.full((len(c),), 0.8)
+
+    class Model(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.net = Net()
+
+    conds = np.zeros((3, 6))
+    sf = ScoreFunction(Model(), 16).with_prior(lambda c: np.array([1.0, 0.5, 0.0]))
+    np.testing.assert_allclose(sf.scores(torch.zeros(4), conds), [0.8, 0.4, 0.0])
+    np.testing.assert_allclose(sf.scores(torch.zeros(4), conds, with_prior=False), 0.8)
+    assert ClosurePriorConfig.from_dict(None).enabled is False
+    with pytest.raises(ValueError, match="sample"):
+        ClosurePriorConfig.from_dict({"sample": 4})
