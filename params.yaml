@@ -95,6 +95,7 @@ train:
   score:
     variants: [full, no_sdf, no_shape, no_pretrain]
     hidden: [512, 512, 256]
+    local: {enabled: true, radius_m: 0.03, neighbours: 16, mlp: [32, 64]}   # contact-local features (train/score_net.py)
     epochs: 60
     batch: 32
     lr: 0.001
@@ -107,9 +108,11 @@ plan:
   top_percent: 10       # keep nodes in the top 10 % of s_c or s_n (Algorithm 1's M)
   reach_gate: true      # thumb-index pairs wider than the dataset's widest grasp score 0 (plan/score_function.py)
   reach_margin: 0.1     # ... widened by this fraction
+  closure_prior: {enabled: true, samples: 4}   # rank by f_theta x the exact spacing + wrench part of a label (plan/closure_prior.py)
   n_stages: 2           # N contact stages per path
   budget_paths: 10      # paths tried before giving up
   steps_per_stage: 50   # physics steps per stage at 250 Hz
+  settle_steps: 50      # then the fingers hold their last targets this long before the final state (plan/rollout.py)
   knots: 7              # K control changes per stage per finger
   completions: 20       # latent samples of the generator (paper: 20)
   check_restarts: 16

@@ -84,7 +84,12 @@ class ClosurePrior:
         self.samples, self.seed = int(samples), int(seed)
 
     def __call__(self, conds: np.ndarray) -> np.ndarray:
-        c = np.asarray(conds, float).reshape(-1, 2, 3)
+        # a graph's one-finger queries repeat across the other triangle: each distinct one once
+        uniq, inv = np.unique(np.asarray(conds, float).reshape(-1, 6), axis=0, return_inverse=True)
+        return self._rates(uniq)[inv.reshape(-1)]
+
+    def _rates(self, conds: np.ndarray) -> np.ndarray:
+        c = conds.reshape(-1, 2, 3)
         present = np.all(np.abs(c) < INVALID_TOKEN / 2, axis=-1)
         mode = np.where(present.all(1), MODES.index("both"),
                         np.where(present[:, 0], MODES.index("thumb"), MODES.index("index")))

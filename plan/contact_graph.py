@@ -82,7 +82,11 @@ def score_nodes(score_fn, tri: np.ndarray, cloud_c: np.ndarray, cloud_n: np.ndar
     F = len(tri)
     q = node_queries(tri, np.random.default_rng(seed)).reshape(-1, 6)
     feat = score_fn.features(np.stack([cloud_c, cloud_n]))
-    w = score_fn.prior_of(q)  # context-free: one factor for both scores
-    s_c = (score_fn.scores(feat[0], q, with_prior=False) * w).reshape(F, F, -1).mean(-1)
-    s_n = (score_fn.scores(feat[1], q, with_prior=False) * w).reshape(F, F, -1).mean(-1)
+    raw_c = score_fn.scores(feat[0], q, with_prior=False)
+    raw_n = score_fn.scores(feat[1], q, with_prior=False)
+    w = np.zeros(len(q))  # the prior is context-free: one factor for both, needed only where a score is not 0
+    live = (raw_c > 0) | (raw_n > 0)
+    w[live] = score_fn.prior_of(q[live])
+    s_c = (raw_c * w).reshape(F, F, -1).mean(-1)
+    s_n = (raw_n * w).reshape(F, F, -1).mean(-1)
     return s_c, s_n

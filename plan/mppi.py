@@ -10,7 +10,9 @@ Objective (paper Eq. 3, a cost to minimise): minus the mean score over the stage
 f_theta at the object pose at the start of the stage (environment distance and occlusion
 recomputed there), plus the score of the final contacts at the final pose (our addition: the
 paper's sum never looks at the state the last stage produces, which is where the grasp is
-completed), plus ``lost_penalty`` per stage in which an active finger lost contact.
+completed), plus ``lost_penalty`` per stage in which an active finger lost contact, plus
+``speed_penalty`` times the object's speed (m/s) at the end: the grasp is completed there and the
+certification wants the object at rest (our addition too).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ class MppiConfig:
     bary_noise: float = 0.7
     press_m: float = 0.04
     lost_penalty: float = 0.5
+    speed_penalty: float = 0.0  # per m/s of final object speed
     mode_learning_rate: float = 0.5
     normalize: bool = False
 
@@ -63,7 +66,8 @@ def rollout_costs(rollouts, score_fn, scene, cfg: MppiConfig) -> np.ndarray:
     owner = np.asarray(owner)
     mean = np.array([s[owner == i].mean() for i in range(len(rollouts))])
     lost = np.array([r.lost for r in rollouts], float)
-    return -mean + cfg.lost_penalty * lost
+    speed = np.array([r.final_speed for r in rollouts], float)
+    return -mean + cfg.lost_penalty * lost + cfg.speed_penalty * speed
 
 
 def rollout_weights(J: np.ndarray, cfg: MppiConfig) -> np.ndarray:

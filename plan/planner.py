@@ -166,6 +166,10 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
     t_graph = time.perf_counter() - t0
     tip_cfg = FingertipConfig.from_dict(pc.get("fingertip"))
     world = FingertipWorld(scene, tip_cfg)
+
+    def path_sim(w, pairs):
+        return PathSimulator(w, tri, pairs, int(pc["steps_per_stage"]), int(pc.get("settle_steps", 0)))
+
     mcfg = MppiConfig.from_dict(pc.get("mppi"))
     ccfg = CertificationConfig.from_dict(pc.get("certification"))
     result = PlanResult(scenario=scene.manifest.id, seed=seed, success=False, r_suc=0.0, n_path=0,
@@ -175,7 +179,7 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
     for k, (score, path) in enumerate(paths):
         tp = time.perf_counter()
         pairs = g.nodes[list(path)]
-        sim = PathSimulator(world, tri, pairs, int(pc["steps_per_stage"]))
+        sim = path_sim(world, pairs)
         best, cost, _ = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng)
         # recorded in a freshly built world: PhysX keeps caches that pack/unpack does not restore
         # (measured: the same controls replayed in a world that ran other rollouts drift by up to
@@ -183,8 +187,7 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         try:
             if best is None:
                 raise SimulationError("every rollout of the path exploded")
-            roll = PathSimulator(FingertipWorld(scene, tip_cfg), tri, pairs, int(pc["steps_per_stage"])).run(
-                best, record=True)
+            roll = path_sim(FingertipWorld(scene, tip_cfg), pairs).run(best, record=True)
         except SimulationError as exc:  # this path failed; the next one may not
             t_mppi += time.perf_counter() - tp
             out = PathOutcome(path=tuple(int(v) for v in path), nodes=pairs, path_score=float(score), cost=cost,
@@ -214,7 +217,7 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
     chosen = chosen_outcome(result.outcomes)
     if chosen is not None:
         fresh = FingertipWorld(scene, tip_cfg)  # the replay, too, in a world of its own
-        replay = PathSimulator(fresh, tri, chosen.nodes, int(pc["steps_per_stage"])).run(chosen.controls, record=True)
+        replay = path_sim(fresh, chosen.nodes).run(chosen.controls, record=True)
         result.certification = certify(chosen.rollout.record, scene.obj.mass_kg, scene.obj.inertia, replay.record,
                                        ccfg)
     t_motion = time.perf_counter()

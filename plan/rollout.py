@@ -89,13 +89,22 @@ class Rollout:
     final_active: np.ndarray  # (2,) bool (in contact at the end)
     lost: int  # stages in which an active finger ended out of contact
     record: dict = field(default_factory=dict)  # per-step arrays when recorded
+    final_speed: float = 0.0  # m/s, the object's at the end
 
 
 class PathSimulator:
-    """Runs :class:`Controls` along one path in a :class:`~plan.fingertip_world.FingertipWorld`."""
+    """Runs :class:`Controls` along one path in a :class:`~plan.fingertip_world.FingertipWorld`.
 
-    def __init__(self, world, triangles: np.ndarray, tri_pairs: np.ndarray, steps_per_stage: int):
+    ``settle_steps``: after the last stage the fingers still in contact hold their last targets
+    for this many more steps (recorded as part of the last stage), so that the final state, where
+    the grasp is completed and the object must be at rest, is one the fingers can hold rather than
+    a snapshot of the object in mid-push (measured on the sanity scene without it: final object
+    speeds of 0.08-0.36 m/s on every successful run)."""
+
+    def __init__(self, world, triangles: np.ndarray, tri_pairs: np.ndarray, steps_per_stage: int,
+                 settle_steps: int = 0):
         self.w, self.tri, self.pairs, self.steps = world, triangles, np.asarray(tri_pairs), int(steps_per_stage)
+        self.settle_steps = int(settle_steps)
         obj = world.scene_def.obj
         self.pts, self.tree = obj.points, cKDTree(obj.points)
         e1 = triangles[:, 1] - triangles[:, 0]
@@ -140,7 +149,9 @@ class PathSimulator:
             stage_poses.append(T)
             stage_contacts.append(np.where(act[:, None], contacts, INVALID_TOKEN))
             all_targets = anchors[None] + knot_offsets(c.knots[i], self.steps)  # (steps, 2, 3)
-            for t in range(self.steps):
+            if i == N - 1 and self.settle_steps:  # the hold: the last targets kept
+                all_targets = np.concatenate([all_targets, np.repeat(all_targets[-1:], self.settle_steps, 0)])
+            for t in range(len(all_targets)):
                 targets = all_targets[t]
                 forces = w.step(targets, act)
                 if record:
@@ -172,7 +183,8 @@ class PathSimulator:
         final_active = prev_active.copy()
         final = np.where(final_active[:, None], contacts, INVALID_TOKEN)
         out = Rollout(stage_poses=np.stack(stage_poses), stage_contacts=np.stack(stage_contacts),
-                      final_pose=w.object_pose(), final_contacts=final, final_active=final_active, lost=lost)
+                      final_pose=w.object_pose(), final_contacts=final, final_active=final_active, lost=lost,
+                      final_speed=float(np.linalg.norm(np.asarray(w.obj_body.linear_velocity, float))))
         if record:
             out.record = {k: np.asarray(v) for k, v in rec.items()}
         return out

@@ -75,8 +75,8 @@ def test_prior_sends_each_condition_to_its_mode_generator():
     prior = ClosurePrior(gens, np.zeros((16, 3)), pts, nrm, WrenchConfig(), samples=3)
     tok = [INVALID_TOKEN] * 3
     conds = np.array([PINCH[0] + PINCH[1], PINCH[0] + tok, tok + PINCH[1], PINCH[0] + PINCH[1]])
-    np.testing.assert_allclose(prior(conds), [1.0, 0.0, 1.0, 1.0])
-    assert gens["both"].calls == [2] and gens["thumb"].calls == [1] and gens["index"].calls == [1]
+    np.testing.assert_allclose(prior(conds), [1.0, 0.0, 1.0, 1.0])  # rows 0 and 3 computed once
+    assert gens["both"].calls == [1] and gens["thumb"].calls == [1] and gens["index"].calls == [1]
 
 
 def test_score_function_multiplies_the_prior_in_and_config_rejects_unknown_keys():

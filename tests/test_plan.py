@@ -118,6 +118,25 @@ def test_continuing_finger_keeps_its_contact_and_replay_is_exact(world):
     assert r1.record["touching"][b0 - 1].all()
 
 
+def test_settle_holds_the_last_targets_and_the_final_state_comes_after_it(world):
+    from plan.rollout import PathSimulator
+
+    scene, w = world
+    a, b, tri, _ = _top_face_pairs(scene)
+    knots = np.zeros((2, 2, 3, 3))
+    knots[:, 0, :, 0] = -0.02
+    knots[:, 1, :, 0] = 0.02
+    c = Controls(modes=np.array([2, 2]), bary=np.full((2, 2, 3), 1 / 3), knots=knots)
+    plain = _sim(scene, w, [[a, b], [a, b]]).run(c, record=True)
+    held = PathSimulator(w, tri, np.array([[a, b], [a, b]]), 40, settle_steps=25).run(c, record=True)
+    n = len(plain.record["stage"])
+    assert len(held.record["stage"]) == n + 25 and (held.record["stage"][n:] == 1).all()
+    np.testing.assert_array_equal(held.record["object_pose"][:n], plain.record["object_pose"])  # same until then
+    assert np.isfinite(held.record["targets"][n:]).all()
+    assert (held.record["targets"][n:] == held.record["targets"][n - 1]).all()  # the last targets kept
+    np.testing.assert_array_equal(held.final_pose, held.record["object_pose"][-1])
+
+
 def test_certification_flags_telekinesis_and_passes_physics(world):
     from plan.certification import CertificationConfig, certify
 
@@ -273,3 +292,33 @@ def test_exploding_rollouts_get_no_weight_and_do_not_end_the_plan(monkeypatch):
     assert w[exploded[0]].max() < 1e-100  # no weight on the exploded samples
     best, cost, _ = mppi.optimize(Sim(explode_all=True), None, scene, cfg, 3, np.random.default_rng(0))
     assert best is None and cost == np.inf
+
+
+def test_mppi_cost_charges_lost_stages_and_final_speed():
+    import types
+
+    import torch
+
+    from plan.mppi import MppiConfig, rollout_costs
+    from plan.rollout import Rollout
+
+    class Fn:
+        def cloud(self, pts, T, bp, bh):
+            return np.zeros((4, 4))
+
+        def features(self, clouds):
+            return torch.zeros(len(clouds), 2)
+
+        def scores(self, feat, conds):
+            return np.full(len(conds), 0.6)
+
+    def roll(lost, speed):
+        return Rollout(stage_poses=np.stack([np.eye(4)] * 2), stage_contacts=np.zeros((2, 2, 3)),
+                       final_pose=np.eye(4), final_contacts=np.zeros((2, 3)), final_active=np.ones(2, bool),
+                       lost=lost, final_speed=speed)
+
+    scene = types.SimpleNamespace(obj=types.SimpleNamespace(points=np.zeros((4, 3))), box_poses=np.zeros((0, 4, 4)),
+                                  box_half_extents=np.zeros((0, 3)))
+    J = rollout_costs([roll(0, 0.0), roll(1, 0.0), roll(0, 0.2)], Fn(), scene,
+                      MppiConfig(lost_penalty=0.5, speed_penalty=2.0))
+    np.testing.assert_allclose(J, [-0.6, -0.1, -0.2])
