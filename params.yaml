@@ -119,7 +119,7 @@ plan:
   diversity: false      # true: keep going after the first success and report every distinct one
   fingertip: {radius_m: 0.01, mass_kg: 0.03, k_N_per_m: 50.0, damping_N_s_per_m: 2.0, force_cap_N: 20.0}
   mppi: {samples: 64, iterations: 5, temperature: 5.0, noise_m: 0.03, bary_noise: 0.7, press_m: 0.04,
-         lost_penalty: 0.5}
+         lost_penalty: 0.5, speed_penalty: 2.0}   # speed_penalty: per m/s of final object speed
   certification: {max_penetration_m: 0.005, max_energy_gain_J: 0.0001, max_final_speed_m_s: 0.05,
                   max_replay_error_m: 0.000001}
   motion:               # hand motion synthesis (paper 4.4), plan/motion_config.py
@@ -132,7 +132,7 @@ plan:
     clearance_m: 0.01   # fingers not in contact are pushed this far out of the object
 
 eval:                   # experiments: manifests/experiments/<name>.yaml, one paper table each
-  experiments: [main, scale, ablation, ik_order, baseline]   # what `pregrasp eval run` runs without --experiment
+  experiments: [sanity, main, scale, ablation, ik_order, baseline]   # what `pregrasp eval run` runs without --experiment
   seeds: null           # seeds of every run; null: each manifest's (paper: [0, 1, 2])
   budget_paths: null    # paths tried per run; null: each manifest's (paper: 10)
   scenarios: null       # null: every cell; else only the cells of these scenarios
