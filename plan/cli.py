@@ -89,7 +89,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True)
     p.add_argument("--params", default="params.yaml")
     p.add_argument("--profile", default=None)
-    p.add_argument("--models", default="data/train", help="folder with cvae/, score/ and the label sets score/metrics.json names (labels/, labels_mined/)")
+    p.add_argument("--models", default="data/train",
+                   help="folder with cvae/, score/ and the label sets that score/metrics.json names")
     p.add_argument("--dataset", default="data/datagen")
     p.add_argument("--variant", default=None, help="score function variant (default: plan.score_variant)")
     p.add_argument("--no-motion", action="store_true", help="skip hand motion synthesis (plan.motion.enabled)")

@@ -19,6 +19,7 @@ collisions, occlusion) is still judged by ``f_theta`` only.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import combinations
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -51,8 +52,6 @@ def closure_rate(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.
     """(B,) fraction of completions ``tips`` (B, S, 5, 3) object frame, ``active`` (5,) contacting
     fingers, that pass spacing and any-three wrench closure once projected onto the surface
     samples ``pts``/``nrm`` (M, 3) (``tree`` over ``pts``)."""
-    from itertools import combinations
-
     B, S = tips.shape[:2]
     flat = tips.reshape(-1, 5, 3)
     _, idx = tree.query(flat.reshape(-1, 3))

@@ -35,7 +35,8 @@ def _rate(tips, active=np.ones(5, bool)):
     from scipy.spatial import cKDTree
 
     pts, nrm = _box_samples()
-    return closure_rate(np.asarray(tips, float)[:, None], active, pts, nrm, cKDTree(pts), WrenchConfig(mu=0.5, f_min_N=0.5))
+    wcfg = WrenchConfig(mu=0.5, f_min_N=0.5)
+    return closure_rate(np.asarray(tips, float)[:, None], active, pts, nrm, cKDTree(pts), wcfg)
 
 
 PINCH = [[-0.03, 0.0, 0.05], [0.03, 0.02, 0.06], [0.03, 0.0, 0.04], [0.03, -0.02, 0.05], [0.03, -0.04, 0.06]]

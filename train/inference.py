@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from datagen.shard_io import read_json_record
 from train.checkpoint import load_model
 from train.cvae import MODES
 from train.train_params import stage_hash
