@@ -99,7 +99,7 @@ class PathSimulator:
     for this many more steps (recorded as part of the last stage), so that the final state, where
     the grasp is completed and the object must be at rest, is one the fingers can hold rather than
     a snapshot of the object in mid-push (measured on the sanity scene without it: final object
-    speeds of 0.08-0.36 m/s on every successful run)."""
+    speeds of 0.07-0.36 m/s on every successful run)."""
 
     def __init__(self, world, triangles: np.ndarray, tri_pairs: np.ndarray, steps_per_stage: int,
                  settle_steps: int = 0):
