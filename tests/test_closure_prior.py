@@ -80,22 +80,7 @@ def test_prior_sends_each_condition_to_its_mode_generator():
     assert gens["both"].calls == [1] and gens["thumb"].calls == [1] and gens["index"].calls == [1]
 
 
-def test_score_function_multiplies_the_prior_in_and_config_rejects_unknown_keys():
-    from plan.score_function import ScoreFunction
-
-    class Net(torch.nn.Module):
-        def score(self, f, c):
-            return torch.full((len(c),), 0.8)
-
-    class Model(torch.nn.Module):
-        def __init__(self):
-            super().__init__()
-            self.net = Net()
-
-    conds = np.zeros((3, 6))
-    sf = ScoreFunction(Model(), 16).with_prior(lambda c: np.array([1.0, 0.5, 0.0]))
-    np.testing.assert_allclose(sf.scores(torch.zeros(4), conds), [0.8, 0.4, 0.0])
-    np.testing.assert_allclose(sf.scores(torch.zeros(4), conds, with_prior=False), 0.8)
+def test_prior_config_is_off_by_default_and_rejects_unknown_keys():
     assert ClosurePriorConfig.from_dict(None).enabled is False
     with pytest.raises(ValueError, match="sample"):
         ClosurePriorConfig.from_dict({"sample": 4})

@@ -222,20 +222,27 @@ def test_replay_in_fresh_worlds_is_exact_after_other_rollouts(world):
     assert np.array_equal(runs[0].record["tips"], runs[1].record["tips"])
 
 
-def test_reach_gate_zeroes_only_pairs_wider_than_the_dataset_allows():
+def _constant_score_model(value: float):
+    """A stand-in for a LitScore whose network scores every condition ``value``."""
     import torch
-
-    from plan.score_function import ScoreFunction, thumb_index_reach
-    from train.cvae import INVALID_TOKEN
 
     class Net(torch.nn.Module):
         def score(self, f, c):
-            return torch.full((len(c),), 0.7)
+            return torch.full((len(c),), value)
 
     class Model(torch.nn.Module):
         def __init__(self):
             super().__init__()
             self.net = Net()
+
+    return Model()
+
+
+def test_reach_gate_zeroes_only_pairs_wider_than_the_dataset_allows():
+    import torch
+
+    from plan.score_function import ScoreFunction, thumb_index_reach
+    from train.cvae import INVALID_TOKEN
 
     contacts = np.zeros((3, 5, 3))
     contacts[:, 1, 0] = [0.05, 0.08, 0.10]
@@ -244,9 +251,21 @@ def test_reach_gate_zeroes_only_pairs_wider_than_the_dataset_allows():
     tok = [INVALID_TOKEN] * 3
     conds = np.array([[0, 0, 0, 0.10, 0, 0], [0, 0, 0, 0.12, 0, 0], [0, 0, 0] + tok, tok + [0.5, 0, 0]])
     feat = torch.zeros(4)
-    s = ScoreFunction(Model(), 16, reach_m=reach).scores(feat, conds)
+    s = ScoreFunction(_constant_score_model(0.7), 16, reach_m=reach).scores(feat, conds)
     np.testing.assert_allclose(s, [0.7, 0.0, 0.7, 0.7])  # only the 12 cm pair is out of reach
-    np.testing.assert_allclose(ScoreFunction(Model(), 16).scores(feat, conds), 0.7)  # no gate: unchanged
+    no_gate = ScoreFunction(_constant_score_model(0.7), 16).scores(feat, conds)
+    np.testing.assert_allclose(no_gate, 0.7)  # no gate: unchanged
+
+
+def test_score_function_multiplies_the_prior_in():
+    import torch
+
+    from plan.score_function import ScoreFunction
+
+    conds = np.zeros((3, 6))
+    sf = ScoreFunction(_constant_score_model(0.8), 16).with_prior(lambda c: np.array([1.0, 0.5, 0.0]))
+    np.testing.assert_allclose(sf.scores(torch.zeros(4), conds), [0.8, 0.4, 0.0])
+    np.testing.assert_allclose(sf.scores(torch.zeros(4), conds, with_prior=False), 0.8)
 
 
 def test_normalized_mppi_weights_ignore_the_cost_scale_and_penalties():
