@@ -53,6 +53,7 @@ train:
     sa2_neighbours: 16
     sa2_mlp: [64, 64, 128]
     global_mlp: [128, 256]
+    centred: true         # encode clouds relative to their mean: object frames sit anywhere (train/pointnet2.py)
   cvae:
     latent: 3
     hidden: [256, 256]

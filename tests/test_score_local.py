@@ -55,7 +55,7 @@ def test_score_with_local_features_is_invariant_to_point_order_and_keeps_one_enc
         s_perm = net(cloud[perm][None].expand(2, -1, -1), cond)
         feat = net.features(cloud[None])
         s_one = net.score(feat.expand(2, -1), cond)  # the planner's call: one encoding, many conditions
-    assert feat.shape == (1, 24 + 4 * len(cloud))
+    assert feat.shape == (1, 24 + 3 + 4 * len(cloud))  # encoding, its frame's centre, the cloud
     torch.testing.assert_close(s, s_perm, atol=1e-5, rtol=0)
     torch.testing.assert_close(s, s_one)
     assert ((s > 0) & (s < 1)).all()

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from train.point_ops import ball_query, gather
 from train.pointnet2 import EncoderConfig, PointNet2Encoder, mlp
 
 MODES = ("thumb", "index", "both")
@@ -45,6 +46,14 @@ def encode_condition(cond: torch.Tensor) -> torch.Tensor:
     present = (c.abs() < INVALID_TOKEN / 2).all(-1, keepdim=True).to(cond.dtype)
     pos = torch.where(present.bool(), c / POSITION_SCALE_M, torch.zeros_like(c))
     return torch.cat([pos.reshape(-1, 6), present.reshape(-1, 2)], -1)
+
+
+def centre_condition(cond: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
+    """Conditions (B, 6) with the given fingers expressed relative to ``centre`` (B, 3) (the frame
+    of a centred encoder); invalid tokens stay tokens."""
+    c = cond.reshape(-1, 2, 3)
+    present = (c.abs() < INVALID_TOKEN / 2).all(-1, keepdim=True)
+    return torch.where(present, c - centre[:, None], c).reshape(-1, 6)
 
 
 def condition(thumb: torch.Tensor, index: torch.Tensor, mode: str) -> torch.Tensor:
@@ -78,6 +87,12 @@ class CvaeConfig:
     positions: the hand's shape around a contact is much the same from one object to the next,
     where it sits in the object frame is not (see :func:`anchor`)."""
 
+    crop_radius_m: float = 0.0
+    """> 0: the encoder sees only the cloud within this radius of the given fingers (their mean),
+    one crop per condition, instead of the whole object (see :meth:`GraspCVAE.encode_crops`)."""
+    crop_points: int = 128
+    """Points per crop (the nearest inside the radius; missing ones repeat the nearest)."""
+
     @classmethod
     def from_dict(cls, d: dict | None) -> "CvaeConfig":
         d = {k: (tuple(v) if isinstance(v, list) else v) for k, v in (d or {}).items()
@@ -100,23 +115,44 @@ class GraspCVAE(nn.Module):
         self.decoder = mlp([f + 8 + cfg.latent, *cfg.hidden, d], last_relu=False)
 
     def encode_clouds(self, clouds: torch.Tensor) -> torch.Tensor:
-        """Cloud features (U, F) for clouds (U, N, 3)."""
-        return self.encoder(clouds[..., :3])
+        """Cloud features (U, F + 3) for clouds (U, N, 3): the encoding, then the centre its frame
+        is relative to (the cloud's mean with a centred encoder, else zeros)."""
+        xyz = clouds[..., :3]
+        return torch.cat([self.encoder(xyz), self.encoder.centre(xyz)], -1)
+
+    @property
+    def crops(self) -> bool:
+        """Whether the encoding is of a crop around each condition (:attr:`CvaeConfig.crop_radius_m`)."""
+        return self.cfg.crop_radius_m > 0
+
+    def encode_crops(self, clouds: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        """Features (B, F + 3) of the crops of clouds (B, N, 3) around conditions (B, 6): the
+        ``crop_points`` points nearest the given fingers' mean within ``crop_radius_m``, encoded
+        (and centred, with a centred encoder) as a cloud of their own, then the origin of the
+        encoding's frame. A hand touches a hand-sized patch of an object, and a patch of a 40 cm
+        book looks like a patch of a 20 cm box, while the whole book looks like nothing the
+        generator was trained on."""
+        xyz = clouds[..., :3]
+        idx = ball_query(xyz, anchor(cond)[:, None], self.cfg.crop_radius_m, self.cfg.crop_points)[:, 0]
+        crop = gather(xyz, idx)
+        return torch.cat([self.encoder(crop), self.encoder.centre(crop)], -1)
+
+    def _inputs(self, feat: torch.Tensor, cond: torch.Tensor):
+        """(encoding (B, F), encoded condition (B, 8), output offset (B, 3 n_out) metres) for
+        features (B, F + 3) from :meth:`encode_clouds` and conditions (B, 6) in the object frame.
+        The offset is what the decoder's output is relative to: the anchor of the given fingers
+        (``relative``), else the encoder's centre."""
+        code, centre = feat[:, :-3], feat[:, -3:]
+        a = anchor(cond) if self.cfg.relative else centre
+        return code, encode_condition(centre_condition(cond, centre)), a.repeat(1, self.n_out)
 
     def forward(self, feat: torch.Tensor, cond: torch.Tensor, target: torch.Tensor):
-        """Reconstruction (B, 3 n_out) metres, mean and log-variance (B, latent) for features (B, F),
-        conditions (B, 6) and targets (B, 3 n_out) metres."""
-        c = encode_condition(cond)
-        a = self._offset(cond)
-        mu, logvar = self.posterior(torch.cat([feat, c, (target - a) / POSITION_SCALE_M], -1)).chunk(2, -1)
+        """Reconstruction (B, 3 n_out) metres, mean and log-variance (B, latent) for features
+        (B, F + 3), conditions (B, 6) and targets (B, 3 n_out) metres, object frame."""
+        code, c, a = self._inputs(feat, cond)
+        mu, logvar = self.posterior(torch.cat([code, c, (target - a) / POSITION_SCALE_M], -1)).chunk(2, -1)
         z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar)
-        return self.decoder(torch.cat([feat, c, z], -1)) * POSITION_SCALE_M + a, mu, logvar
-
-    def _offset(self, cond: torch.Tensor) -> torch.Tensor:
-        """(B, 3 n_out) what the decoder's output is relative to: the anchor, or 0 (object frame)."""
-        if not self.cfg.relative:
-            return torch.zeros(len(cond), 3 * self.n_out, dtype=cond.dtype)
-        return anchor(cond).repeat(1, self.n_out)
+        return self.decoder(torch.cat([code, c, z], -1)) * POSITION_SCALE_M + a, mu, logvar
 
     def loss(self, recon, target, mu, logvar) -> tuple[torch.Tensor, dict]:
         """tip_weight x squared fingertip error (square metres, summed over the 9 coordinates)
@@ -134,9 +170,10 @@ class GraspCVAE(nn.Module):
     @torch.no_grad()
     def sample(self, feat: torch.Tensor, cond: torch.Tensor, n: int, generator: torch.Generator | None = None
                ) -> torch.Tensor:
-        """``n`` completions (B, n, n_out, 3) (the predicted fingers) per condition row, z ~ N(0, I)."""
+        """``n`` completions (B, n, n_out, 3) (the predicted fingers, object frame) per condition row
+        (B, 6), for features (B, F + 3) from :meth:`encode_clouds`; z ~ N(0, I)."""
         B = cond.shape[0]
         z = torch.randn(B, n, self.cfg.latent, generator=generator, dtype=cond.dtype)
-        c = encode_condition(cond)
-        x = torch.cat([feat[:, None].expand(-1, n, -1), c[:, None].expand(-1, n, -1), z], -1)
-        return (self.decoder(x) * POSITION_SCALE_M + self._offset(cond)[:, None]).reshape(B, n, self.n_out, 3)
+        code, c, a = self._inputs(feat, cond)
+        x = torch.cat([code[:, None].expand(-1, n, -1), c[:, None].expand(-1, n, -1), z], -1)
+        return (self.decoder(x) * POSITION_SCALE_M + a[:, None]).reshape(B, n, self.n_out, 3)

@@ -8,6 +8,9 @@ import torch
 from train.cvae import CvaeConfig, GraspCVAE, condition, predicted_fingers
 from train.pointnet2 import EncoderConfig
 
+CROP_CHUNK = 256
+"""Conditions encoded at once with crops (about 50 MB of grouped points per chunk)."""
+
 
 class LitCvae(L.LightningModule):
     """Batches are (cloud index (B,), tips (B, 5, 3)); ``clouds`` (U, N, 3) is set before fitting
@@ -24,9 +27,12 @@ class LitCvae(L.LightningModule):
 
     def _step(self, batch, stage: str):
         idx, tips = batch
-        u, inv = torch.unique(idx, return_inverse=True)
-        feat = self.net.encode_clouds(self.clouds[u])[inv]
         cond = condition(tips[:, 0], tips[:, 1], self.mode)
+        if self.net.crops:
+            feat = self.net.encode_crops(self.clouds[idx], cond)
+        else:
+            u, inv = torch.unique(idx, return_inverse=True)
+            feat = self.net.encode_clouds(self.clouds[u])[inv]
         target = tips[:, list(self.fingers)].reshape(len(tips), -1)
         recon, mu, logvar = self.net(feat, cond, target)
         loss, parts = self.net.loss(recon, target, mu, logvar)
@@ -51,8 +57,14 @@ class LitCvae(L.LightningModule):
         """``n`` five-finger completions (B, n, 5, 3) for B conditions on one cloud (N, 3): the
         given thumb/index (B, 3) each and the sampled fingers (:attr:`fingers`); an absent finger
         that is not predicted is returned as the invalid token. Object frame, metres."""
-        feat = self.net.encode_clouds(cloud[None].float()).expand(len(thumb), -1)
         cond = condition(thumb.float(), index.float(), self.mode)
+        if len(cond) == 0:
+            return torch.zeros(0, n, 5, 3)
+        if self.net.crops:  # one crop per condition, in chunks that bound the grouped tensors
+            feat = torch.cat([self.net.encode_crops(cloud[None].float().expand(len(c), -1, -1), c)
+                              for c in cond.split(CROP_CHUNK)])
+        else:
+            feat = self.net.encode_clouds(cloud[None].float()).expand(len(thumb), -1)
         out = torch.cat([cond.reshape(-1, 1, 2, 3).expand(-1, n, -1, -1),
                          torch.zeros(len(thumb), n, 3, 3, dtype=cond.dtype)], dim=2).clone()
         out[:, :, list(self.fingers)] = self.net.sample(feat, cond, n, generator)

@@ -24,16 +24,20 @@ class LitPretrain(L.LightningModule):
         self.head = mlp([cfg.out_dim + 6, 128, 128, 1], last_relu=False)
         self.clouds: torch.Tensor | None = None
 
-    def predict_clearance(self, feat: torch.Tensor, queries: torch.Tensor) -> torch.Tensor:
-        q = torch.cat([queries[..., :3] / POSITION_SCALE_M, queries[..., 3:]], -1)
+    def predict_clearance(self, feat: torch.Tensor, queries: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
+        """Clearances (B, Q) for encodings (B, F) and queries (B, Q, 6) (point, normal; object
+        frame), the points taken relative to ``centre`` (B, 3) as the encoder's frame is."""
+        q = torch.cat([(queries[..., :3] - centre[:, None]) / POSITION_SCALE_M, queries[..., 3:]], -1)
         f = feat[:, None].expand(-1, q.shape[1], -1)
         return torch.sigmoid(self.head(torch.cat([f, q], -1))[..., 0])
 
     def _loss(self, batch):
         idx, queries, y = batch
         u, inv = torch.unique(idx, return_inverse=True)
-        feat = self.encoder(self.clouds[u])[inv]
-        return ((self.predict_clearance(feat, queries) - y) ** 2).mean()
+        clouds = self.clouds[u]
+        centre = self.encoder.centre(clouds)
+        feat = self.encoder(clouds)[inv]
+        return ((self.predict_clearance(feat, queries, centre[inv]) - y) ** 2).mean()
 
     def training_step(self, batch, _):
         loss = self._loss(batch)

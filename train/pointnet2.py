@@ -4,6 +4,13 @@ Input: clouds (B, N, 3 + C), xyz in metres (object frame) followed by C per-poin
 channels (the score function's environment distance). Output: one feature vector (B, F) per
 cloud. ``use_xyz=False`` keeps xyz for sampling and grouping only and hides it from the MLPs (the
 ablation `no_shape`: the network sees the distance values, not the shape).
+
+With ``centred`` the cloud is first shifted so that its mean is the origin: the encoding no
+longer depends on where the object's frame happens to sit (the YCB meshes stand on their z = 0
+plane with their origin off-centre, procedural shapes are centred on theirs). The set-abstraction
+levels already see only offsets; the global level is where absolute positions entered. Whoever
+combines the encoding with positions (conditions, queries, outputs) expresses them relative to
+the same centre (:func:`train.point_ops.cloud_centre`).
 """
 
 from __future__ import annotations
@@ -13,7 +20,7 @@ from dataclasses import dataclass, field
 import torch
 from torch import nn
 
-from train.point_ops import ball_query, farthest_point_sample, gather
+from train.point_ops import ball_query, cloud_centre, farthest_point_sample, gather
 
 
 def mlp(sizes: list[int], last_relu: bool = True) -> nn.Sequential:
@@ -39,6 +46,8 @@ class EncoderConfig:
     sa2_neighbours: int = 16
     sa2_mlp: tuple[int, ...] = (64, 64, 128)
     global_mlp: tuple[int, ...] = (128, 256)
+    centred: bool = False
+    """Encode the cloud relative to its mean (module docstring)."""
     extra: dict = field(default_factory=dict)
 
     @classmethod
@@ -91,8 +100,14 @@ class PointNet2Encoder(nn.Module):
                                   cfg.sa2_neighbours, use_xyz)
         self.glob = mlp([cfg.sa2_mlp[-1] + (3 if use_xyz else 0), *cfg.global_mlp])
 
-    def forward(self, cloud: torch.Tensor) -> torch.Tensor:
+    def centre(self, cloud: torch.Tensor) -> torch.Tensor:
+        """(B, 3) origin of the frame the encoding of clouds (B, N, 3 + C) is in: the mean of the
+        cloud with ``centred``, else zeros (the object frame)."""
         xyz = cloud[..., :3]
+        return cloud_centre(xyz) if self.cfg.centred else torch.zeros(len(xyz), 3, dtype=xyz.dtype)
+
+    def forward(self, cloud: torch.Tensor) -> torch.Tensor:
+        xyz = cloud[..., :3] - self.centre(cloud)[:, None]
         feat = cloud[..., 3:3 + self.in_feat] if self.in_feat else None
         xyz1, f1 = self.sa1(xyz, feat)
         xyz2, f2 = self.sa2(xyz1, f1)

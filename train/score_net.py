@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from train.cvae import INVALID_TOKEN, POSITION_SCALE_M, encode_condition
+from train.cvae import INVALID_TOKEN, POSITION_SCALE_M, centre_condition, encode_condition
 from train.point_ops import ball_query, gather
 from train.pointnet2 import EncoderConfig, PointNet2Encoder, mlp
 
@@ -113,17 +113,20 @@ class ScoreNet(nn.Module):
         self.head = mlp([enc.out_dim + 8 + extra, *hidden, 1], last_relu=False)
 
     def features(self, clouds: torch.Tensor) -> torch.Tensor:
-        """(B, F) encodings of clouds (B, N, 4); with contact-local features the flattened cloud
-        follows (B, F + 4 N), for :meth:`logit` to group around the fingertips."""
-        g = self.encoder(clouds)
-        return g if self.local is None else torch.cat([g, clouds.reshape(len(clouds), -1)], -1)
+        """(B, F + 3) for clouds (B, N, 4): the encoding, then the centre of the encoder's frame
+        (the cloud's mean with a centred encoder, else zeros); with contact-local features the
+        flattened cloud follows (B, F + 3 + 4 N), for :meth:`logit` to group around the fingertips."""
+        parts = [self.encoder(clouds), self.encoder.centre(clouds)]
+        if self.local is not None:
+            parts.append(clouds.reshape(len(clouds), -1))
+        return torch.cat(parts, -1)
 
     def logit(self, feat: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
-        """Logits (B,) for cloud features (B, F) (from :meth:`features`) and conditions (B, 6)."""
-        g = feat[:, :self.enc_dim]
-        parts = [g, encode_condition(cond)]
+        """Logits (B,) for cloud features (from :meth:`features`) and conditions (B, 6), object frame."""
+        g, centre = feat[:, :self.enc_dim], feat[:, self.enc_dim:self.enc_dim + 3]
+        parts = [g, encode_condition(centre_condition(cond, centre))]
         if self.local is not None:
-            parts.append(self.local(feat[:, self.enc_dim:].reshape(len(feat), -1, 4), cond))
+            parts.append(self.local(feat[:, self.enc_dim + 3:].reshape(len(feat), -1, 4), cond))
         return self.head(torch.cat(parts, -1))[..., 0]
 
     def score(self, feat: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
