@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pregrasp.config_dict import config_from_dict
+
 
 @dataclass(frozen=True)
 class CertificationConfig:
@@ -28,7 +30,7 @@ class CertificationConfig:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CertificationConfig":
-        return cls(**{k: float(v) for k, v in (d or {}).items() if k in cls.__dataclass_fields__})
+        return config_from_dict(cls, d, "plan.certification")
 
 
 def energy_gain_untouched(mass_kg: float, inertia_body: np.ndarray, poses: np.ndarray, velocity: np.ndarray,

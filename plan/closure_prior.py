@@ -25,6 +25,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from datagen.cell import MIN_CONTACT_SPACING_M
+from pregrasp.config_dict import config_from_dict
 from pregrasp.feasibility.wrench_batched import wrench_closure_batched
 from train.completion import complete, contact_mask
 from train.cvae import INVALID_TOKEN, MODES
@@ -40,11 +41,7 @@ class ClosurePriorConfig:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "ClosurePriorConfig":
-        d = dict(d or {})
-        unknown = set(d) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise ValueError(f"unknown plan.closure_prior keys {sorted(unknown)}")
-        return cls(enabled=bool(d.get("enabled", False)), samples=int(d.get("samples", 4)))
+        return config_from_dict(cls, d, "plan.closure_prior")
 
 
 def closure_rate(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.ndarray, tree: cKDTree,

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pregrasp.config_dict import config_from_dict
 from pregrasp.sim.physics_config import PhysicsConfig
 from pregrasp.sim.scene_builder import build_scene
 
@@ -32,7 +33,7 @@ class FingertipConfig:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "FingertipConfig":
-        return cls(**{k: float(v) for k, v in (d or {}).items() if k in cls.__dataclass_fields__})
+        return config_from_dict(cls, d, "plan.fingertip")
 
 
 def _pose(p) -> np.ndarray:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pregrasp.config_dict import config_from_dict
 from pregrasp.sim.hand_articulation import HandDriveConfig
 from pregrasp.sim.physics_config import PhysicsConfig
 from pregrasp.sim.scene_builder import build_scene
@@ -37,7 +38,7 @@ class LiftConfig:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "LiftConfig":
-        return cls(**{k: float(v) for k, v in (d or {}).items() if k in cls.__dataclass_fields__})
+        return config_from_dict(cls, d, "plan.lift_test")
 
 
 def closing_mask(hand) -> np.ndarray:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from plan.rollout import MODE_ACTIVE, Controls, PathSimulator, repair_modes
+from pregrasp.config_dict import config_from_dict
 from pregrasp.errors import SimulationError
 
 
@@ -40,9 +41,7 @@ class MppiConfig:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "MppiConfig":
-        kw = {k: v for k, v in (d or {}).items() if k in cls.__dataclass_fields__}
-        conv = {"samples": int, "iterations": int, "normalize": bool}
-        return cls(**{k: conv.get(k, float)(v) for k, v in kw.items()})
+        return config_from_dict(cls, d, "plan.mppi")
 
 
 def _softmax(x: np.ndarray, axis=-1) -> np.ndarray:

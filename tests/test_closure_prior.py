@@ -8,6 +8,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from plan.closure_prior import ClosurePrior, ClosurePriorConfig, closure_rate  # noqa: E402
+from pregrasp.errors import ManifestError  # noqa: E402
 from pregrasp.feasibility.wrench_config import WrenchConfig  # noqa: E402
 from train.cvae import INVALID_TOKEN  # noqa: E402
 
@@ -82,5 +83,5 @@ def test_prior_sends_each_condition_to_its_mode_generator():
 
 def test_prior_config_is_off_by_default_and_rejects_unknown_keys():
     assert ClosurePriorConfig.from_dict(None).enabled is False
-    with pytest.raises(ValueError, match="sample"):
+    with pytest.raises(ManifestError, match="sample"):
         ClosurePriorConfig.from_dict({"sample": 4})

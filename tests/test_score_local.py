@@ -7,6 +7,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from pregrasp.errors import ManifestError  # noqa: E402
 from train.cvae import INVALID_TOKEN  # noqa: E402
 from train.pointnet2 import EncoderConfig  # noqa: E402
 from train.score_net import ContactLocal, LocalConfig, ScoreNet  # noqa: E402
@@ -73,5 +74,5 @@ def test_no_sdf_with_local_features_stays_blind_to_the_distance_channel():
 
 
 def test_local_config_rejects_unknown_keys():
-    with pytest.raises(ValueError, match="radius"):
+    with pytest.raises(ManifestError, match="radius"):
         LocalConfig.from_dict({"enabled": True, "radius": 0.03})

@@ -17,6 +17,7 @@ import torch
 from datagen.cell import PreparedCell
 from datagen.grasp_check import CheckResult, check_grasps
 from datagen.grasp_refine import RefineConfig, refine_grasps
+from pregrasp.config_dict import config_from_dict
 
 
 @dataclass(frozen=True)
@@ -37,8 +38,7 @@ class CompletionCheck:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CompletionCheck":
-        d = d or {}
-        return cls(**{k: type(getattr(cls, k))(d[k]) for k in cls.__dataclass_fields__ if k in d})
+        return config_from_dict(cls, d, "train.completion_check")
 
 
 def certify_completions(cell: PreparedCell, tips: np.ndarray, active: np.ndarray, fixed: np.ndarray,

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from pregrasp.config_dict import config_from_dict
 from train.point_ops import ball_query, gather
 from train.pointnet2 import EncoderConfig, PointNet2Encoder, mlp
 
@@ -95,9 +96,7 @@ class CvaeConfig:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CvaeConfig":
-        d = {k: (tuple(v) if isinstance(v, list) else v) for k, v in (d or {}).items()
-             if k in cls.__dataclass_fields__}
-        return cls(**d)
+        return config_from_dict(cls, d, "train.cvae", strict=False)
 
 
 class GraspCVAE(nn.Module):

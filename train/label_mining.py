@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from pregrasp.config_dict import config_from_dict
 from pregrasp.geometry.environment_distance import box_arrays
 from train.clouds import context_cloud
 from train.cvae import INVALID_TOKEN, MODES
@@ -48,9 +49,7 @@ class MiningConfig:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "MiningConfig":
-        kw = {k: v for k, v in (d or {}).items() if k in cls.__dataclass_fields__}
-        conv = {"per_cell": int, "candidates": int, "variant": str, "balanced": bool}
-        return cls(**{k: conv.get(k, float)(v) for k, v in kw.items()})
+        return config_from_dict(cls, d, "train.mining")
 
 
 def random_conditions(pts: np.ndarray, eligible: np.ndarray, n: int, rng: np.random.Generator

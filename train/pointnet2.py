@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import torch
 from torch import nn
 
+from pregrasp.config_dict import config_from_dict
 from train.point_ops import ball_query, cloud_centre, farthest_point_sample, gather
 
 
@@ -52,9 +53,7 @@ class EncoderConfig:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "EncoderConfig":
-        d = dict(d or {})
-        kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items() if k in cls.__dataclass_fields__}
-        return cls(**kw)
+        return config_from_dict(cls, d, "train.encoder")
 
     @property
     def out_dim(self) -> int:

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from pregrasp.config_dict import config_from_dict
 from train.cvae import INVALID_TOKEN, POSITION_SCALE_M, centre_condition, encode_condition
 from train.point_ops import ball_query, gather
 from train.pointnet2 import EncoderConfig, PointNet2Encoder, mlp
@@ -56,11 +57,7 @@ class LocalConfig:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "LocalConfig":
-        d = dict(d or {})
-        unknown = set(d) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise ValueError(f"unknown train.score.local keys {sorted(unknown)}")
-        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+        return config_from_dict(cls, d, "train.score.local")
 
 
 class ContactLocal(nn.Module):
