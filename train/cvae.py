@@ -39,22 +39,26 @@ POSITION_SCALE_M = 0.1
 """Positions enter and leave the networks in units of 10 cm (unit-scale inputs train well)."""
 
 
+def given(cond: torch.Tensor) -> torch.Tensor:
+    """(B, 2, 1) bool for conditions (B, 6): which of thumb and index are given (not the token)."""
+    return (cond.reshape(-1, 2, 3).abs() < INVALID_TOKEN / 2).all(-1, keepdim=True)
+
+
 def encode_condition(cond: torch.Tensor) -> torch.Tensor:
     """Network input (B, 8) for a condition (B, 6): per finger its position / POSITION_SCALE_M, or
     zeros when it is the invalid token, and a presence flag. The token stays the interface (as in
     the paper); a raw 100 inside an MLP would swamp every other input."""
     c = cond.reshape(-1, 2, 3)
-    present = (c.abs() < INVALID_TOKEN / 2).all(-1, keepdim=True).to(cond.dtype)
-    pos = torch.where(present.bool(), c / POSITION_SCALE_M, torch.zeros_like(c))
-    return torch.cat([pos.reshape(-1, 6), present.reshape(-1, 2)], -1)
+    present = given(cond)
+    pos = torch.where(present, c / POSITION_SCALE_M, torch.zeros_like(c))
+    return torch.cat([pos.reshape(-1, 6), present.reshape(-1, 2).to(cond.dtype)], -1)
 
 
 def centre_condition(cond: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
     """Conditions (B, 6) with the given fingers expressed relative to ``centre`` (B, 3) (the frame
     of a centred encoder); invalid tokens stay tokens."""
     c = cond.reshape(-1, 2, 3)
-    present = (c.abs() < INVALID_TOKEN / 2).all(-1, keepdim=True)
-    return torch.where(present, c - centre[:, None], c).reshape(-1, 6)
+    return torch.where(given(cond), c - centre[:, None], c).reshape(-1, 6)
 
 
 def condition(thumb: torch.Tensor, index: torch.Tensor, mode: str) -> torch.Tensor:
@@ -68,9 +72,8 @@ def condition(thumb: torch.Tensor, index: torch.Tensor, mode: str) -> torch.Tens
 def anchor(cond: torch.Tensor) -> torch.Tensor:
     """(B, 3) mean of the given fingers of conditions (B, 6), metres, object frame (the absent
     finger's token left out); what :attr:`CvaeConfig.relative` predicts offsets from."""
-    c = cond.reshape(-1, 2, 3)
-    present = (c.abs() < INVALID_TOKEN / 2).all(-1, keepdim=True).to(cond.dtype)
-    return (c * present).sum(1) / present.sum(1).clamp(min=1.0)
+    present = given(cond).to(cond.dtype)
+    return (cond.reshape(-1, 2, 3) * present).sum(1) / present.sum(1).clamp(min=1.0)
 
 
 @dataclass(frozen=True)

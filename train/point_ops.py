@@ -45,8 +45,3 @@ def gather(points: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     flat = idx.reshape(B, -1)
     out = torch.gather(points, 1, flat[..., None].expand(-1, -1, points.shape[-1]))
     return out.reshape(*idx.shape, points.shape[-1])
-
-
-def cloud_centre(xyz: torch.Tensor) -> torch.Tensor:
-    """(B, 3) mean of clouds ``xyz`` (B, N, 3): the origin of a centred encoder's frame."""
-    return xyz.mean(1)

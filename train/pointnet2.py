@@ -10,7 +10,7 @@ longer depends on where the object's frame happens to sit (the YCB meshes stand 
 plane with their origin off-centre, procedural shapes are centred on theirs). The set-abstraction
 levels already see only offsets; the global level is where absolute positions entered. Whoever
 combines the encoding with positions (conditions, queries, outputs) expresses them relative to
-the same centre (:func:`train.point_ops.cloud_centre`).
+the same centre (:meth:`PointNet2Encoder.centre`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import torch
 from torch import nn
 
 from pregrasp.config_dict import config_from_dict
-from train.point_ops import ball_query, cloud_centre, farthest_point_sample, gather
+from train.point_ops import ball_query, farthest_point_sample, gather
 
 
 def mlp(sizes: list[int], last_relu: bool = True) -> nn.Sequential:
@@ -103,7 +103,7 @@ class PointNet2Encoder(nn.Module):
         """(B, 3) origin of the frame the encoding of clouds (B, N, 3 + C) is in: the mean of the
         cloud with ``centred``, else zeros (the object frame)."""
         xyz = cloud[..., :3]
-        return cloud_centre(xyz) if self.cfg.centred else torch.zeros(len(xyz), 3, dtype=xyz.dtype)
+        return xyz.mean(1) if self.cfg.centred else torch.zeros(len(xyz), 3, dtype=xyz.dtype)
 
     def forward(self, cloud: torch.Tensor) -> torch.Tensor:
         xyz = cloud[..., :3] - self.centre(cloud)[:, None]

@@ -35,7 +35,7 @@ import torch
 from torch import nn
 
 from pregrasp.config_dict import config_from_dict
-from train.cvae import INVALID_TOKEN, POSITION_SCALE_M, centre_condition, encode_condition
+from train.cvae import POSITION_SCALE_M, centre_condition, encode_condition, given
 from train.point_ops import ball_query, gather
 from train.pointnet2 import EncoderConfig, PointNet2Encoder, mlp
 
@@ -75,7 +75,7 @@ class ContactLocal(nn.Module):
 
     def forward(self, clouds: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         tips = cond.reshape(-1, 2, 3)
-        present = (tips.abs() < INVALID_TOKEN / 2).all(-1)  # (B, 2)
+        present = given(cond)[..., 0]  # (B, 2)
         safe = torch.where(present[..., None], tips, torch.zeros_like(tips))
         xyz = clouds[..., :3]
         idx = ball_query(xyz, safe, self.cfg.radius_m, self.cfg.neighbours)  # (B, 2, k)
