@@ -61,6 +61,8 @@ train:
     tip_weight: 10.0
     predict_absent: true  # also predict the absent one of thumb/index: g_phi outputs all five (train/cvae.py)
     relative: false       # predict offsets from the given fingers, not object-frame positions (measured: no gain)
+    principal_frame: false   # complete in the cloud's principal frame (train/principal_frame.py; measured: no gain)
+    rotation_augment: none   # none | z | so3: turn each training batch (train/rotations.py; so3 measured: worse)
     lr: 0.001
     batch: 64
     epochs: 40
@@ -109,7 +111,7 @@ plan:
   top_percent: 10       # keep nodes in the top 10 % of s_c or s_n (Algorithm 1's M)
   reach_gate: true      # thumb-index pairs wider than the dataset's widest grasp score 0 (plan/score_function.py)
   reach_margin: 0.1     # ... widened by this fraction
-  closure_prior: {enabled: true, samples: 4}   # rank by f_theta x the exact spacing + wrench part of a label (plan/closure_prior.py)
+  closure_prior: {enabled: true, samples: 4, exposed: true, reach: true}   # rank by f_theta x the exact spacing + wrench part of a label (plan/closure_prior.py)
   n_stages: 2           # N contact stages per path
   budget_paths: 10      # paths tried before giving up
   steps_per_stage: 50   # physics steps per stage at 250 Hz

@@ -12,8 +12,21 @@ Why (measured on the sanity scene, a cracker box free on a table, paper-profile 
 best-scored graph nodes scored 0.50-0.99 and every one of their 20 completions failed wrench
 closure, while the box's own dataset grasps (label 1.0) scored lower. A learned score trained on a
 few thousand labels is confidently wrong off its data, and the planner maximises it, so it finds
-exactly those places; ``w`` removes the ones that fail on geometry alone. The context (IK,
-collisions, occlusion) is still judged by ``f_theta`` only.
+exactly those places; ``w`` removes the ones that fail on geometry alone. IK and collisions are
+still judged by ``f_theta`` only.
+
+In context (``exposed``, given the object's pose and the scene's boxes) the completions are
+projected onto the surface samples clear of obstacles, as the check itself projects them
+(``train.completion_check.exposed``). Without that the prior passes grasps that need the face a
+box stands on: measured on the food-container scene, final states whose prior was 0.6-0.8 had
+every one of their completions fail wrench closure once the check moved those fingers off the
+occluded face.
+
+With ``reach`` a completion also fails when two of its contacting fingertips are farther apart
+than any certified grasp of the dataset spreads those two fingers (plus ``plan.reach_margin``):
+measured on the same scene with exposure, the next final states (prior 0.4-0.6) had completions
+whose thumb sat 17-24 cm from the other fingers, against at most 11-15 cm in the dataset, and
+every one failed IK.
 """
 
 from __future__ import annotations
@@ -24,7 +37,7 @@ from itertools import combinations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from datagen.cell import MIN_CONTACT_SPACING_M
+from datagen.cell import CONTACT_CLEARANCE_M, MIN_CONTACT_SPACING_M, clear_of_boxes, pad_clear_of_boxes
 from pregrasp.config_dict import config_from_dict
 from pregrasp.feasibility.wrench_batched import wrench_closure_batched
 from train.completion import complete, contact_mask
@@ -38,26 +51,62 @@ class ClosurePriorConfig:
     enabled: bool = False
     samples: int = 4
     """Generator completions per condition (the label uses P = 20; fewer keep it cheap)."""
+    exposed: bool = True
+    """In context, project onto the surface clear of obstacles only (see the module docstring)."""
+    reach: bool = True
+    """Fail completions that spread two fingers wider than the dataset does (:func:`finger_reach`)."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "ClosurePriorConfig":
         return config_from_dict(cls, d, "plan.closure_prior")
 
 
+def finger_reach(contacts: np.ndarray, margin: float) -> np.ndarray:
+    """(5, 5) metres: per finger pair, the widest spacing among certified grasps ``contacts``
+    (n, 5, 3), widened by the fraction ``margin``."""
+    c = np.asarray(contacts, float)
+    widest = np.zeros((5, 5))
+    for i in range(0, len(c), 4096):  # bounded memory on large datasets
+        part = c[i:i + 4096]
+        widest = np.maximum(widest, np.linalg.norm(part[:, :, None] - part[:, None], axis=-1).max(0))
+    return widest * (1.0 + float(margin))
+
+
+def nearest_sample(tree: cKDTree, pts: np.ndarray, query: np.ndarray, clear: np.ndarray | None = None,
+                   k: int = 16) -> np.ndarray:
+    """(Q,) index of the nearest surface sample (``tree`` over ``pts`` (M, 3)) to each point of
+    ``query`` (Q, 3); with ``clear`` (M,) bool the nearest clear one (all samples when none is
+    clear, as the check does). Exact: among the ``k`` nearest samples the first clear one is the
+    nearest clear one; only points with none clear among them search the clear samples alone."""
+    if clear is None or clear.all() or not clear.any():
+        return tree.query(query)[1]
+    _, j = tree.query(query, k=min(int(k), len(pts)))
+    j = j.reshape(len(query), -1)
+    ok = clear[j]
+    idx = j[np.arange(len(j)), ok.argmax(1)]
+    far = ~ok.any(1)
+    if far.any():
+        sub = np.flatnonzero(clear)
+        idx[far] = sub[cKDTree(pts[sub]).query(query[far])[1]]
+    return idx
+
+
 def closure_rate(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.ndarray, tree: cKDTree,
-                 wcfg) -> np.ndarray:
+                 wcfg, reach: np.ndarray | None = None, clear: np.ndarray | None = None) -> np.ndarray:
     """(B,) fraction of completions ``tips`` (B, S, 5, 3) object frame, ``active`` (5,) contacting
-    fingers, that pass spacing and any-three wrench closure once projected onto the surface
-    samples ``pts``/``nrm`` (M, 3) (``tree`` over ``pts``)."""
+    fingers, that pass spacing, ``reach`` ((5, 5) metres, :func:`finger_reach`; None: no limit)
+    and any-three wrench closure once projected onto the surface samples ``pts``/``nrm`` (M, 3)
+    (``tree`` over ``pts``), onto the ``clear`` (M,) ones only when given."""
     B, S = tips.shape[:2]
     flat = tips.reshape(-1, 5, 3)
-    _, idx = tree.query(flat.reshape(-1, 3))
-    idx = idx.reshape(-1, 5)
+    idx = nearest_sample(tree, pts, flat.reshape(-1, 3), clear).reshape(-1, 5)
     c, n = pts[idx], nrm[idx]
     a = np.flatnonzero(active)
     ca = c[:, a]
     gap = np.linalg.norm(ca[:, :, None] - ca[:, None], axis=-1) + np.eye(len(a)) * 1e9
     ok_space = gap.reshape(len(flat), -1).min(1) >= MIN_CONTACT_SPACING_M
+    if reach is not None:
+        ok_space &= (gap <= np.asarray(reach)[np.ix_(a, a)] + np.eye(len(a)) * 1e9).reshape(len(flat), -1).all(1)
     ok = np.zeros(len(flat), bool)
     for trio in combinations(a.tolist(), 3):
         t = list(trio)
@@ -70,34 +119,71 @@ def closure_rate(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.
 
 class ClosurePrior:
     """``w`` for conditions (B, 6) (object frame; the invalid token marks an absent finger) of one
-    object: its surface samples, the generators (mode -> LitCvae) and their object cloud."""
+    object: its surface samples, the generators (mode -> LitCvae) and their object cloud; with
+    ``boxes`` (the scene's, world frame) a call may give the object's pose per condition."""
 
     def __init__(self, cvae: dict, cloud: np.ndarray, points: np.ndarray, normals: np.ndarray, wcfg,
-                 samples: int = 4, seed: int = 0):
+                 samples: int = 4, seed: int = 0, boxes=(), contact_rule: str = "distance",
+                 reach: np.ndarray | None = None):
         self.cvae, self.cloud, self.wcfg = cvae, np.asarray(cloud, np.float32), wcfg
         self.pts, self.nrm = np.asarray(points, float), np.asarray(normals, float)
         self.tree = cKDTree(self.pts)
         self.samples, self.seed = int(samples), int(seed)
+        self.boxes, self.contact_rule = list(boxes), contact_rule
+        self.reach = reach
 
-    def __call__(self, conds: np.ndarray) -> np.ndarray:
+    def __call__(self, conds: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
+        """(B,) for conditions (B, 6) and the object's pose (4, 4) object -> world, one for all or
+        one per condition (B, 4, 4); ``poses`` None (or no boxes): context-free."""
+        conds = np.asarray(conds, float).reshape(-1, 6)
         # a graph's one-finger queries repeat across the other triangle: each distinct one once
-        uniq, inv = np.unique(np.asarray(conds, float).reshape(-1, 6), axis=0, return_inverse=True)
-        return self._rates(uniq)[inv.reshape(-1)]
+        uniq, inv = np.unique(conds, axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        tips, active = self._completions(uniq)
+        out = np.zeros(len(conds))
+        if poses is None or not self.boxes:
+            for a in active:
+                rows = np.flatnonzero(np.isin(inv, active[a]))
+                out[rows] = self._rate(tips[inv[rows]], a, None)
+            return out
+        poses = np.broadcast_to(np.asarray(poses, float), (len(conds), 4, 4))
+        upose, pinv = np.unique(poses.reshape(len(conds), 16), axis=0, return_inverse=True)
+        for k, T in enumerate(upose.reshape(-1, 4, 4)):
+            clear = self._clear(T)
+            for a in active:
+                rows = np.flatnonzero((pinv.reshape(-1) == k) & np.isin(inv, active[a]))
+                if len(rows):
+                    out[rows] = self._rate(tips[inv[rows]], a, clear)
+        return out
 
-    def _rates(self, conds: np.ndarray) -> np.ndarray:
+    def _completions(self, conds: np.ndarray) -> tuple[np.ndarray, dict]:
+        """(completions (U, S, 5, 3), {contact mask as a tuple: rows with it}) for distinct
+        conditions (U, 6); rows with no finger given keep zeros and are in no group."""
         c = conds.reshape(-1, 2, 3)
         present = np.all(np.abs(c) < INVALID_TOKEN / 2, axis=-1)
         mode = np.where(present.all(1), MODES.index("both"),
                         np.where(present[:, 0], MODES.index("thumb"), MODES.index("index")))
-        out = np.zeros(len(c))
+        tips = np.zeros((len(c), self.samples, 5, 3))
+        groups: dict = {}
         for m, name in enumerate(MODES):
             rows = np.flatnonzero((mode == m) & present.any(1))
             if len(rows) == 0:
                 continue
-            tips = complete(self.cvae[name], self.cloud, c[rows, 0].astype(np.float32),
-                            c[rows, 1].astype(np.float32), self.samples, self.seed)
-            out[rows] = closure_rate(tips, contact_mask(self.cvae[name]), self.pts, self.nrm, self.tree, self.wcfg)
-        return out
+            tips[rows] = complete(self.cvae[name], self.cloud, c[rows, 0].astype(np.float32),
+                                  c[rows, 1].astype(np.float32), self.samples, self.seed)
+            key = tuple(contact_mask(self.cvae[name]).tolist())
+            groups[key] = np.concatenate([groups.get(key, np.zeros(0, int)), rows])
+        return tips, groups
+
+    def _clear(self, T: np.ndarray) -> np.ndarray:
+        """(M,) bool: the surface samples a pad may press with the object at pose T (4, 4)."""
+        pw = self.pts @ T[:3, :3].T + T[:3, 3]
+        if self.contact_rule == "pad":
+            return pad_clear_of_boxes(pw, self.nrm @ T[:3, :3].T, self.boxes, CONTACT_CLEARANCE_M)
+        return clear_of_boxes(pw, self.boxes, CONTACT_CLEARANCE_M)
+
+    def _rate(self, tips: np.ndarray, active: tuple, clear: np.ndarray | None) -> np.ndarray:
+        return closure_rate(tips, np.array(active), self.pts, self.nrm, self.tree, self.wcfg, self.reach, clear)
 
 
-__all__ = ["ClosurePrior", "ClosurePriorConfig", "closure_rate"]
+__all__ = ["ClosurePrior", "ClosurePriorConfig", "closure_rate", "finger_reach", "nearest_sample"]

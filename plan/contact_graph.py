@@ -76,17 +76,19 @@ def build_graph(tri: np.ndarray, s_c_all: np.ndarray, s_n_all: np.ndarray, top_p
                         adjacency=connect(nodes), all_s_c=s_c_all, all_s_n=s_n_all)
 
 
-def score_nodes(score_fn, tri: np.ndarray, cloud_c: np.ndarray, cloud_n: np.ndarray, seed: int
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """(s_c, s_n), each (F, F): mean score of each node's 15 queries with and without context."""
+def score_nodes(score_fn, tri: np.ndarray, cloud_c: np.ndarray, cloud_n: np.ndarray, seed: int,
+                pose: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(s_c, s_n), each (F, F): mean score of each node's 15 queries with and without context;
+    ``pose`` (4, 4) the object's pose in the context (for the prior's exposed surface)."""
     F = len(tri)
     q = node_queries(tri, np.random.default_rng(seed)).reshape(-1, 6)
     feat = score_fn.features(np.stack([cloud_c, cloud_n]))
     raw_c = score_fn.scores(feat[0], q, with_prior=False)
     raw_n = score_fn.scores(feat[1], q, with_prior=False)
-    w = np.zeros(len(q))  # the prior is context-free: one factor for both, needed only where a score is not 0
-    live = (raw_c > 0) | (raw_n > 0)
-    w[live] = score_fn.prior_of(q[live])
-    s_c = (raw_c * w).reshape(F, F, -1).mean(-1)
-    s_n = (raw_n * w).reshape(F, F, -1).mean(-1)
+    w_c, w_n = np.zeros(len(q)), np.zeros(len(q))  # the prior is needed only where a score is not 0
+    live_c, live_n = raw_c > 0, raw_n > 0
+    w_c[live_c] = score_fn.prior_of(q[live_c], pose)
+    w_n[live_n] = score_fn.prior_of(q[live_n])
+    s_c = (raw_c * w_c).reshape(F, F, -1).mean(-1)
+    s_n = (raw_n * w_n).reshape(F, F, -1).mean(-1)
     return s_c, s_n

@@ -54,14 +54,15 @@ def rollout_costs(rollouts, score_fn, scene, cfg: MppiConfig) -> np.ndarray:
     every rollout are encoded in one batch."""
     obj = scene.obj
     bp, bh = scene.box_poses, scene.box_half_extents
-    clouds, conds, owner = [], [], []
+    clouds, conds, poses, owner = [], [], [], []
     for r_i, r in enumerate(rollouts):
         for T, c in [*zip(r.stage_poses, r.stage_contacts), (r.final_pose, r.final_contacts)]:
             clouds.append(score_fn.cloud(obj.points, T, bp, bh))
             conds.append(c.reshape(6))
+            poses.append(T)
             owner.append(r_i)
     feat = score_fn.features(np.stack(clouds))
-    s = score_fn.scores(feat, np.stack(conds))
+    s = score_fn.scores(feat, np.stack(conds), poses=np.stack(poses))
     owner = np.asarray(owner)
     mean = np.array([s[owner == i].mean() for i in range(len(rollouts))])
     lost = np.array([r.lost for r in rollouts], float)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from datagen.cell import PreparedCell
+from datagen.cell import SURFACE_SAMPLES, PreparedCell
 from datagen.contexts import ContextGeometry
 from plan.certification import CertificationConfig, certify
 from plan.contact_graph import build_graph, score_nodes
@@ -26,6 +26,7 @@ from plan.paths import best_paths
 from plan.rollout import MODE_NAMES, PathSimulator
 from pregrasp.errors import SimulationError
 from pregrasp.feasibility.wrench_config import WrenchConfig
+from pregrasp.geometry.point_cloud import surface_points
 from train.clouds import object_cloud
 from train.completion import CompletionCheck, certify_completions, complete, contact_mask, given_fingers
 
@@ -137,14 +138,14 @@ def scene_graph(scene, sf, top_percent: float, seed: int):
     tri = scene.obj.graph_vertices[scene.obj.graph_faces]
     cloud_c = sf.cloud(scene.obj.points, scene.object_pose, scene.box_poses, scene.box_half_extents)
     cloud_n = sf.cloud(scene.obj.points, None)
-    s_c, s_n = score_nodes(sf, tri, cloud_c, cloud_n, seed)
+    s_c, s_n = score_nodes(sf, tri, cloud_c, cloud_n, seed, scene.object_pose)
     return tri, build_graph(tri, s_c, s_n, top_percent)
 
 
 def scene_score(scene, models: Models, params: dict, seed: int):
     """The score function the planner ranks by in ``scene``: f_theta, times the closure prior of
     the scene's object when ``plan.closure_prior.enabled`` (:mod:`plan.closure_prior`)."""
-    from plan.closure_prior import ClosurePrior, ClosurePriorConfig
+    from plan.closure_prior import ClosurePrior, ClosurePriorConfig, finger_reach
 
     cfg = ClosurePriorConfig.from_dict(params["plan"].get("closure_prior"))
     if not cfg.enabled:
@@ -152,8 +153,15 @@ def scene_score(scene, models: Models, params: dict, seed: int):
     dg = params.get("datagen", {})
     wcfg = WrenchConfig(mu=float(dg.get("mu", 0.5)), f_min_N=float(dg.get("f_min_N", 0.5)))
     cloud = object_cloud(scene.obj.points, models.cloud_points, 0)
-    return models.score.with_prior(ClosurePrior(models.cvae, cloud, scene.obj.points, scene.obj.normals, wcfg,
-                                                cfg.samples, seed))
+    # the surface samples the completion check projects onto (datagen.cell.PreparedCell), not the
+    # object's 4x coarser points: on the plate scene's thin dish the two put a finger on different
+    # faces (measured: a final state the prior passed whose every completion failed the check)
+    pts, nrm = surface_points(scene.obj.mesh, SURFACE_SAMPLES, seed)
+    return models.score.with_prior(ClosurePrior(
+        models.cvae, cloud, pts, nrm, wcfg, cfg.samples, seed,
+        boxes=scene.boxes if cfg.exposed else (), contact_rule=str(params["plan"].get("contact_rule", "distance")),
+        reach=finger_reach(models.library.centred, float(params["plan"].get("reach_margin", 0.1))) if cfg.reach
+        else None))
 
 
 def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) -> PlanResult:

@@ -39,9 +39,10 @@ class ScoreFunction:
         """This score function with ``prior`` (None: none) multiplied into its scores."""
         return ScoreFunction(self.model, self.n_points, self.seed, self.reach_m, prior)
 
-    def prior_of(self, conds: np.ndarray) -> np.ndarray:
-        """(B,) the prior factor of conditions (B, 6); ones without a prior."""
-        return np.ones(len(conds)) if self.prior is None else np.asarray(self.prior(conds), float)
+    def prior_of(self, conds: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
+        """(B,) the prior factor of conditions (B, 6), with the object at ``poses`` ((4, 4) or
+        (B, 4, 4) object -> world; None: context-free); ones without a prior."""
+        return np.ones(len(conds)) if self.prior is None else np.asarray(self.prior(conds, poses), float)
 
     def cloud(self, points_obj: np.ndarray, object_pose: np.ndarray | None, box_poses=None, box_half=None
               ) -> np.ndarray:
@@ -54,10 +55,11 @@ class ScoreFunction:
         return self.model.net.features(torch.as_tensor(np.asarray(clouds), dtype=torch.float32))
 
     @torch.no_grad()
-    def scores(self, feat: torch.Tensor, conds: np.ndarray, chunk: int = 8192, with_prior: bool = True
-               ) -> np.ndarray:
+    def scores(self, feat: torch.Tensor, conds: np.ndarray, chunk: int = 8192, with_prior: bool = True,
+               poses: np.ndarray | None = None) -> np.ndarray:
         """Scores (B,) for one encoding (F,) or per-row encodings (B, F) and conditions (B, 6),
-        times the prior unless ``with_prior`` is False."""
+        times the prior (in context at the object poses ``poses``, see :meth:`prior_of`) unless
+        ``with_prior`` is False."""
         c = torch.as_tensor(np.asarray(conds), dtype=torch.float32)
         out = []
         for i in range(0, len(c), chunk):
@@ -70,5 +72,5 @@ class ScoreFunction:
             both = (cn[:, 0] < INVALID_TOKEN / 2) & (cn[:, 3] < INVALID_TOKEN / 2)
             res = np.where(both & (np.linalg.norm(cn[:, :3] - cn[:, 3:], axis=1) > self.reach_m), 0.0, res)
         if with_prior and self.prior is not None and len(res):
-            res = res * self.prior_of(conds)
+            res = res * self.prior_of(conds, poses)
         return res

@@ -85,3 +85,55 @@ def test_prior_config_is_off_by_default_and_rejects_unknown_keys():
     assert ClosurePriorConfig.from_dict(None).enabled is False
     with pytest.raises(ManifestError, match="sample"):
         ClosurePriorConfig.from_dict({"sample": 4})
+
+
+def test_prior_in_context_projects_onto_the_exposed_surface_only():
+    """A wall flush against the face the pinch's thumb presses: in context that face is no
+    candidate, the thumb lands on a neighbouring face and the pinch no longer closes; without
+    the context, or with the object moved off the wall, it does."""
+    from datagen.contexts import _box
+
+    pts, nrm = _box_samples()
+    wall = _box([-HALF[0] - 0.01, 0.0, 0.0], [0.01, 0.5, 0.5])  # its face at x = -0.03
+    gens = {m: _FakeGenerator(m, PINCH) for m in ("both", "thumb", "index")}
+    prior = ClosurePrior(gens, np.zeros((16, 3)), pts, nrm, WrenchConfig(), samples=2, boxes=[wall])
+    conds = np.array([PINCH[0] + PINCH[1]] * 2)
+    at_wall, away = np.eye(4), np.eye(4)
+    away[:3, 3] = [0.2, 0.0, 0.0]
+    np.testing.assert_allclose(prior(conds), [1.0, 1.0])  # context-free
+    np.testing.assert_allclose(prior(conds, at_wall), [0.0, 0.0])
+    np.testing.assert_allclose(prior(conds, np.stack([at_wall, away])), [0.0, 1.0])  # one pose per row
+    buried = _box([0.0, 0.0, 0.0], [0.5, 0.5, 0.5])  # nothing exposed: the nearest sample, as the check does
+    inside = ClosurePrior(gens, np.zeros((16, 3)), pts, nrm, WrenchConfig(), samples=2, boxes=[buried])
+    np.testing.assert_allclose(inside(conds, at_wall), [1.0, 1.0])
+
+
+def test_reach_fails_completions_spread_wider_than_the_dataset():
+    from scipy.spatial import cKDTree
+
+    from plan.closure_prior import finger_reach
+
+    pts, nrm = _box_samples()
+    wcfg = WrenchConfig(mu=0.5, f_min_N=0.5)
+    tips = np.asarray([PINCH], float)[:, None]
+    # projection moves the tips by a few mm at most: a reach 10 % wider than the pinch passes it
+    wide = finger_reach(np.asarray([PINCH]), 0.1)
+    narrow = finger_reach(np.asarray([PINCH]) * 0.5, 0.1)  # a dataset of half-size grasps
+    assert wide[0, 4] == pytest.approx(1.1 * np.linalg.norm(np.subtract(PINCH[0], PINCH[4])))
+    np.testing.assert_allclose(closure_rate(tips, np.ones(5, bool), pts, nrm, cKDTree(pts), wcfg, wide), [1.0])
+    np.testing.assert_allclose(closure_rate(tips, np.ones(5, bool), pts, nrm, cKDTree(pts), wcfg, narrow), [0.0])
+
+
+def test_nearest_sample_among_the_clear_ones_is_exact():
+    from scipy.spatial import cKDTree
+
+    from plan.closure_prior import nearest_sample
+
+    g = np.random.default_rng(0)
+    pts = g.normal(size=(500, 3))
+    q = g.normal(size=(200, 3)) * 1.5
+    tree = cKDTree(pts)
+    for clear in (pts[:, 0] > 0.8, pts[:, 2] < 0.0, np.zeros(500, bool)):  # a few clear, half, none
+        sub = np.flatnonzero(clear) if clear.any() else np.arange(500)
+        want = sub[cKDTree(pts[sub]).query(q)[1]]
+        np.testing.assert_array_equal(nearest_sample(tree, pts, q, clear, k=8), want)

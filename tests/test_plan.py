@@ -263,7 +263,7 @@ def test_score_function_multiplies_the_prior_in():
     from plan.score_function import ScoreFunction
 
     conds = np.zeros((3, 6))
-    sf = ScoreFunction(_constant_score_model(0.8), 16).with_prior(lambda c: np.array([1.0, 0.5, 0.0]))
+    sf = ScoreFunction(_constant_score_model(0.8), 16).with_prior(lambda c, poses=None: np.array([1.0, 0.5, 0.0]))
     np.testing.assert_allclose(sf.scores(torch.zeros(4), conds), [0.8, 0.4, 0.0])
     np.testing.assert_allclose(sf.scores(torch.zeros(4), conds, with_prior=False), 0.8)
 
@@ -328,7 +328,7 @@ def test_mppi_cost_charges_lost_stages_and_final_speed():
         def features(self, clouds):
             return torch.zeros(len(clouds), 2)
 
-        def scores(self, feat, conds):
+        def scores(self, feat, conds, poses=None):
             return np.full(len(conds), 0.6)
 
     def roll(lost, speed):

@@ -21,8 +21,10 @@ import torch
 from torch import nn
 
 from pregrasp.config_dict import config_from_dict
+from pregrasp.errors import ManifestError
 from train.point_ops import ball_query, gather
 from train.pointnet2 import EncoderConfig, PointNet2Encoder, mlp
+from train.rotations import ROTATION_KINDS
 
 MODES = ("thumb", "index", "both")
 """The three generators: conditioned on the thumb only, the index finger only, or both."""
@@ -96,10 +98,24 @@ class CvaeConfig:
     one crop per condition, instead of the whole object (see :meth:`GraspCVAE.encode_crops`)."""
     crop_points: int = 128
     """Points per crop (the nearest inside the radius; missing ones repeat the nearest)."""
+    principal_frame: bool = False
+    """Express every cloud and its fingertips in the cloud's principal frame before encoding, and
+    the completions back in the object frame (see :mod:`train.principal_frame`). Measured on the
+    paper profile (20 epochs): completion feasibility 0.77 on seen and 0.04 on unseen objects,
+    against 0.72 and 0.15 without, and no better on the scene objects; off."""
+    rotation_augment: str = "none"
+    """Training batches turned by one random rotation each, cloud and fingertips together:
+    ``none``, ``z`` or ``so3`` (see :mod:`train.rotations`). Measured with ``so3`` (paper profile,
+    30 epochs): 0.12 seen, 0.10 unseen; the one-finger generators stop fitting (28 mm fingertip
+    error against 11 mm) and use their latent, and prior samples miss; off."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CvaeConfig":
-        return config_from_dict(cls, d, "train.cvae", strict=False)
+        cfg = config_from_dict(cls, d, "train.cvae", strict=False)
+        if cfg.rotation_augment not in ROTATION_KINDS:
+            raise ManifestError(f"expected one of {', '.join(ROTATION_KINDS)}, got {cfg.rotation_augment!r}",
+                                field="train.cvae.rotation_augment")
+        return cfg
 
 
 class GraspCVAE(nn.Module):

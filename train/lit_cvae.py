@@ -7,6 +7,8 @@ import torch
 
 from train.cvae import CvaeConfig, GraspCVAE, condition, predicted_fingers
 from train.pointnet2 import EncoderConfig
+from train.principal_frame import from_frame, principal_frame, to_frame
+from train.rotations import random_rotation
 
 CROP_CHUNK = 256
 """Conditions encoded at once with crops (about 50 MB of grouped points per chunk)."""
@@ -23,16 +25,34 @@ class LitCvae(L.LightningModule):
         cfg = CvaeConfig.from_dict(cvae)
         self.fingers = predicted_fingers(mode, cfg.predict_absent)
         self.net = GraspCVAE(EncoderConfig.from_dict(encoder), cfg, n_out=len(self.fingers))
-        self.clouds: torch.Tensor | None = None
+        self.clouds = None
 
-    def _step(self, batch, stage: str):
+    @property
+    def clouds(self) -> torch.Tensor | None:
+        """(U, N, 3) the training clouds that batches index, object frame."""
+        return self._clouds
+
+    @clouds.setter
+    def clouds(self, clouds: torch.Tensor | None) -> None:
+        self._clouds = clouds
+        self._frames = principal_frame(clouds[..., :3]) if clouds is not None and self.net.cfg.principal_frame else None
+
+    def _into_frames(self, x: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        """Points x (B, ..., 3) of the clouds ``rows`` (B,) in those clouds' principal frames (as they
+        are without ``principal_frame``)."""
+        return x if self._frames is None else to_frame(x, self._frames[0][rows], self._frames[1][rows])
+
+    def _step(self, batch, stage: str, rot: torch.Tensor | None = None):
+        """Loss of one batch; ``rot`` (3, 3) turns its clouds and fingertips first."""
         idx, tips = batch
+        turn = (lambda x: x) if rot is None else (lambda x: x @ rot.to(x.dtype).T)
+        tips = turn(self._into_frames(tips, idx))
         cond = condition(tips[:, 0], tips[:, 1], self.mode)
         if self.net.crops:
-            feat = self.net.encode_crops(self.clouds[idx], cond)
+            feat = self.net.encode_crops(turn(self._into_frames(self.clouds[idx], idx)), cond)
         else:
             u, inv = torch.unique(idx, return_inverse=True)
-            feat = self.net.encode_clouds(self.clouds[u])[inv]
+            feat = self.net.encode_clouds(turn(self._into_frames(self.clouds[u], u)))[inv]
         target = tips[:, list(self.fingers)].reshape(len(tips), -1)
         recon, mu, logvar = self.net(feat, cond, target)
         loss, parts = self.net.loss(recon, target, mu, logvar)
@@ -43,7 +63,8 @@ class LitCvae(L.LightningModule):
         return loss
 
     def training_step(self, batch, _):
-        return self._step(batch, "train")
+        kind = self.net.cfg.rotation_augment  # one rotation per batch, from the stage-seeded global RNG
+        return self._step(batch, "train", None if kind == "none" else random_rotation(kind))
 
     def validation_step(self, batch, _):
         self._step(batch, "val")
@@ -60,13 +81,30 @@ class LitCvae(L.LightningModule):
         cond = condition(thumb.float(), index.float(), self.mode)
         if len(cond) == 0:
             return torch.zeros(0, n, 5, 3)
+        cloud = cloud.float()
+        if self.net.cfg.principal_frame:  # complete in the cloud's principal frame, answer in the object's
+            c, r = principal_frame(cloud[None, :, :3])
+            local = self._complete(to_frame(cloud[None], c, r)[0], (thumb.float() - c) @ r[0],
+                                   (index.float() - c) @ r[0], n, generator)
+            out = self._complete_output(cond, n)
+            out[:, :, list(self.fingers)] = from_frame(local[:, :, list(self.fingers)], c.expand(len(cond), 3),
+                                                       r.expand(len(cond), 3, 3))
+            return out
+        return self._complete(cloud, thumb.float(), index.float(), n, generator)
+
+    def _complete_output(self, cond: torch.Tensor, n: int) -> torch.Tensor:
+        """(B, n, 5, 3): the conditions' given fingers (or tokens), zeros for the predicted ones."""
+        return torch.cat([cond.reshape(-1, 1, 2, 3).expand(-1, n, -1, -1),
+                          torch.zeros(len(cond), n, 3, 3, dtype=cond.dtype)], dim=2).clone()
+
+    def _complete(self, cloud, thumb, index, n, generator):
+        cond = condition(thumb, index, self.mode)
         if self.net.crops:  # one crop per condition, in chunks that bound the grouped tensors
             feat = torch.cat([self.net.encode_crops(cloud[None].float().expand(len(c), -1, -1), c)
                               for c in cond.split(CROP_CHUNK)])
         else:
             feat = self.net.encode_clouds(cloud[None].float()).expand(len(thumb), -1)
-        out = torch.cat([cond.reshape(-1, 1, 2, 3).expand(-1, n, -1, -1),
-                         torch.zeros(len(thumb), n, 3, 3, dtype=cond.dtype)], dim=2).clone()
+        out = self._complete_output(cond, n)
         out[:, :, list(self.fingers)] = self.net.sample(feat, cond, n, generator)
         return out
 

@@ -1,0 +1,79 @@
+"""Rotation augmentation of the grasp generator (``train.cvae.rotation_augment``): the rotations are
+proper and of the kind asked for, the training step turns cloud and fingertips by the same one,
+validation is never turned, and an unknown kind is a one-line error naming the field."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from pregrasp.errors import ManifestError  # noqa: E402
+from train.cvae import CvaeConfig  # noqa: E402
+from train.lit_cvae import LitCvae  # noqa: E402
+from train.rotations import random_rotation  # noqa: E402
+
+ENC = dict(sa1_centres=16, sa1_radius_m=0.05, sa1_neighbours=8, sa1_mlp=[8, 16], sa2_centres=4, sa2_radius_m=0.1,
+           sa2_neighbours=6, sa2_mlp=[16, 16], global_mlp=[16, 24], centred=True)
+
+
+@pytest.mark.parametrize("kind", ["z", "so3"])
+def test_rotations_are_proper(kind):
+    g = torch.Generator().manual_seed(0)
+    for _ in range(50):
+        r = random_rotation(kind, g)
+        assert torch.allclose(r @ r.T, torch.eye(3), atol=1e-5)
+        assert abs(float(torch.linalg.det(r)) - 1.0) < 1e-5
+        if kind == "z":
+            assert torch.allclose(r[:, 2], torch.tensor([0.0, 0.0, 1.0]), atol=1e-6)
+
+
+def test_so3_turns_every_direction_about_evenly():
+    """Uniform rotations send a fixed axis to a uniform direction: mean near 0, and each
+    coordinate's second moment near 1/3 (a z-only rotation keeps z, so it fails this)."""
+    g = torch.Generator().manual_seed(1)
+    for kind, uniform in (("so3", True), ("z", False)):
+        v = torch.stack([random_rotation(kind, g)[:, 2] for _ in range(4000)])
+        ok = bool((v.mean(0).abs() < 0.05).all() and ((v ** 2).mean(0) - 1 / 3).abs().max() < 0.05)
+        assert ok == uniform
+
+
+def test_unknown_kind_names_the_field():
+    with pytest.raises(ManifestError, match="train.cvae.rotation_augment"):
+        CvaeConfig.from_dict({"rotation_augment": "xyz"})
+
+
+def _model(kind):
+    torch.manual_seed(0)
+    m = LitCvae(encoder=ENC, cvae={"latent": 3, "hidden": [32], "predict_absent": True, "rotation_augment": kind},
+                mode="both", lr=1e-3, params_hash="x")
+    g = np.random.default_rng(0)
+    m.clouds = torch.as_tensor(g.normal(scale=0.05, size=(2, 64, 3))).float()
+    tips = torch.as_tensor(g.normal(scale=0.05, size=(6, 5, 3))).float()
+    return m, (torch.tensor([0, 1, 0, 1, 0, 1]), tips)
+
+
+def test_training_step_turns_cloud_and_tips_together():
+    m, (idx, tips) = _model("so3")
+    torch.manual_seed(5)
+    turned = m.training_step((idx, tips), 0)
+    torch.manual_seed(5)
+    r = random_rotation("so3")  # the same draw the step made
+    plain, _ = _model("none")
+    plain.clouds = m.clouds @ r.T
+    torch.manual_seed(5)
+    random_rotation("so3")  # keep the posterior noise draw aligned with the augmented step
+    by_hand = plain.training_step((idx, tips @ r.T), 0)
+    assert torch.allclose(turned, by_hand, atol=1e-5)
+    assert not torch.allclose(turned, plain.training_step((idx, tips), 0), atol=1e-4)  # the turn mattered
+
+
+def test_validation_is_not_turned():
+    m, batch = _model("so3")
+    plain, _ = _model("none")
+    torch.manual_seed(5)
+    a = m._step(batch, "val")
+    torch.manual_seed(5)
+    b = plain._step(batch, "val")
+    assert torch.equal(a, b)
