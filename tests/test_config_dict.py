@@ -47,13 +47,12 @@ def test_every_config_of_the_shipped_params_builds(profile):
     from plan.grasp_lift import LiftConfig
     from plan.mppi import MppiConfig
     from pregrasp.params import resolve_params
+    from pregrasp.paths import repo_root
     from train.completion import CompletionCheck
     from train.cvae import CvaeConfig
     from train.label_mining import MiningConfig
     from train.pointnet2 import EncoderConfig
     from train.score_net import LocalConfig
-
-    from pregrasp.paths import repo_root
 
     p = resolve_params(repo_root() / "params.yaml", profile)
     t, pl = p["train"], p["plan"]
