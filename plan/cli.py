@@ -12,7 +12,8 @@ def load_models(params: dict, train_dir: Path, dataset_dir: Path):
     from datagen.dataset import load_dataset
     from datagen.grasp_library import GraspLibrary
     from plan.planner import Models
-    from plan.score_function import ScoreFunction, thumb_index_reach
+    from plan.closure_prior import finger_reach
+    from plan.score_function import ScoreFunction
     from train.inference import load_generators, load_score, score_label_dirs
 
     ds = load_dataset(dataset_dir)
@@ -20,9 +21,11 @@ def load_models(params: dict, train_dir: Path, dataset_dir: Path):
     cvae = load_generators(params, train_dir / "cvae", ds.params_hash)
     n = int(params["train"]["cloud_points"])
     pc = params["plan"]
-    reach = thumb_index_reach(ds.contacts, float(pc.get("reach_margin", 0.1))) if pc.get("reach_gate", True) else None
-    return Models(score=ScoreFunction(score, n, int(params["train"]["seed"]), reach), cvae=cvae,
-                  library=GraspLibrary(ds.contacts, ds.hand_q, ds.object_pose, ds.object_id), cloud_points=n)
+    reach = finger_reach(ds.contacts, float(pc.get("reach_margin", 0.1)))  # one pass over the dataset, both gates
+    thumb_index = float(reach[0, 1]) if pc.get("reach_gate", True) else None
+    return Models(score=ScoreFunction(score, n, int(params["train"]["seed"]), thumb_index), cvae=cvae,
+                  library=GraspLibrary(ds.contacts, ds.hand_q, ds.object_pose, ds.object_id), cloud_points=n,
+                  reach=reach)
 
 
 def _plan(args) -> int:

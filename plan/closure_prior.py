@@ -139,21 +139,22 @@ class ClosurePrior:
         # a graph's one-finger queries repeat across the other triangle: each distinct one once
         uniq, inv = np.unique(conds, axis=0, return_inverse=True)
         inv = inv.reshape(-1)
-        tips, active = self._completions(uniq)
+        tips, groups = self._completions(uniq)
         out = np.zeros(len(conds))
-        if poses is None or not self.boxes:
-            for a in active:
-                rows = np.flatnonzero(np.isin(inv, active[a]))
-                out[rows] = self._rate(tips[inv[rows]], a, None)
-            return out
-        poses = np.broadcast_to(np.asarray(poses, float), (len(conds), 4, 4))
-        upose, pinv = np.unique(poses.reshape(len(conds), 16), axis=0, return_inverse=True)
-        for k, T in enumerate(upose.reshape(-1, 4, 4)):
-            clear = self._clear(T)
-            for a in active:
-                rows = np.flatnonzero((pinv.reshape(-1) == k) & np.isin(inv, active[a]))
+        if poses is None or not self.boxes:  # context-free: one group of rows, the whole surface
+            pose_of, clears = np.zeros(len(conds), int), [None]
+        else:
+            poses = np.broadcast_to(np.asarray(poses, float), (len(conds), 4, 4))
+            upose, pose_of = np.unique(poses.reshape(len(conds), 16), axis=0, return_inverse=True)
+            pose_of = pose_of.reshape(-1)
+            clears = [self._clear(T) for T in upose.reshape(-1, 4, 4)]
+        for active, members in groups.items():
+            of_mask = np.isin(inv, members)
+            for k, clear in enumerate(clears):
+                rows = np.flatnonzero(of_mask & (pose_of == k))
                 if len(rows):
-                    out[rows] = self._rate(tips[inv[rows]], a, clear)
+                    out[rows] = closure_rate(tips[inv[rows]], np.array(active), self.pts, self.nrm, self.tree,
+                                             self.wcfg, self.reach, clear)
         return out
 
     def _completions(self, conds: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -177,13 +178,12 @@ class ClosurePrior:
 
     def _clear(self, T: np.ndarray) -> np.ndarray:
         """(M,) bool: the surface samples a pad may press with the object at pose T (4, 4)."""
+        # the rule PreparedCell.clear_of_obstacles applies; not a helper shared from datagen/cell.py,
+        # whose source is part of the dataset's hash
         pw = self.pts @ T[:3, :3].T + T[:3, 3]
         if self.contact_rule == "pad":
             return pad_clear_of_boxes(pw, self.nrm @ T[:3, :3].T, self.boxes, CONTACT_CLEARANCE_M)
         return clear_of_boxes(pw, self.boxes, CONTACT_CLEARANCE_M)
-
-    def _rate(self, tips: np.ndarray, active: tuple, clear: np.ndarray | None) -> np.ndarray:
-        return closure_rate(tips, np.array(active), self.pts, self.nrm, self.tree, self.wcfg, self.reach, clear)
 
 
 __all__ = ["ClosurePrior", "ClosurePriorConfig", "closure_rate", "finger_reach", "nearest_sample"]

@@ -40,6 +40,9 @@ class Models:
     cvae: dict  # mode -> LitCvae
     library: object  # datagen.grasp_library.GraspLibrary
     cloud_points: int
+    reach: np.ndarray | None = None
+    """(5, 5) metres: the dataset's widest spacing per finger pair, widened by ``plan.reach_margin``
+    (:func:`plan.closure_prior.finger_reach`); what the closure prior's reach gate allows."""
 
 
 @dataclass
@@ -145,7 +148,7 @@ def scene_graph(scene, sf, top_percent: float, seed: int):
 def scene_score(scene, models: Models, params: dict, seed: int):
     """The score function the planner ranks by in ``scene``: f_theta, times the closure prior of
     the scene's object when ``plan.closure_prior.enabled`` (:mod:`plan.closure_prior`)."""
-    from plan.closure_prior import ClosurePrior, ClosurePriorConfig, finger_reach
+    from plan.closure_prior import ClosurePrior, ClosurePriorConfig
 
     cfg = ClosurePriorConfig.from_dict(params["plan"].get("closure_prior"))
     if not cfg.enabled:
@@ -160,8 +163,7 @@ def scene_score(scene, models: Models, params: dict, seed: int):
     return models.score.with_prior(ClosurePrior(
         models.cvae, cloud, pts, nrm, wcfg, cfg.samples, seed,
         boxes=scene.boxes if cfg.exposed else (), contact_rule=str(params["plan"].get("contact_rule", "distance")),
-        reach=finger_reach(models.library.centred, float(params["plan"].get("reach_margin", 0.1))) if cfg.reach
-        else None))
+        reach=models.reach if cfg.reach else None))
 
 
 def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) -> PlanResult:

@@ -84,8 +84,8 @@ class LitCvae(L.LightningModule):
         cloud = cloud.float()
         if self.net.cfg.principal_frame:  # complete in the cloud's principal frame, answer in the object's
             c, r = principal_frame(cloud[None, :, :3])
-            local = self._complete(to_frame(cloud[None], c, r)[0], (thumb.float() - c) @ r[0],
-                                   (index.float() - c) @ r[0], n, generator)
+            local = self._complete(to_frame(cloud[None], c, r)[0], to_frame(thumb.float()[None], c, r)[0],
+                                   to_frame(index.float()[None], c, r)[0], n, generator)
             out = self._complete_output(cond, n)
             out[:, :, list(self.fingers)] = from_frame(local[:, :, list(self.fingers)], c.expand(len(cond), 3),
                                                        r.expand(len(cond), 3, 3))
@@ -100,10 +100,10 @@ class LitCvae(L.LightningModule):
     def _complete(self, cloud, thumb, index, n, generator):
         cond = condition(thumb, index, self.mode)
         if self.net.crops:  # one crop per condition, in chunks that bound the grouped tensors
-            feat = torch.cat([self.net.encode_crops(cloud[None].float().expand(len(c), -1, -1), c)
+            feat = torch.cat([self.net.encode_crops(cloud[None].expand(len(c), -1, -1), c)
                               for c in cond.split(CROP_CHUNK)])
         else:
-            feat = self.net.encode_clouds(cloud[None].float()).expand(len(thumb), -1)
+            feat = self.net.encode_clouds(cloud[None]).expand(len(thumb), -1)
         out = self._complete_output(cond, n)
         out[:, :, list(self.fingers)] = self.net.sample(feat, cond, n, generator)
         return out
