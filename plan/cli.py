@@ -11,8 +11,8 @@ from pregrasp.cli.executor_option import add_executor_options, apply_executor_op
 def load_models(params: dict, train_dir: Path, dataset_dir: Path):
     from datagen.dataset import load_dataset
     from datagen.grasp_library import GraspLibrary
-    from plan.planner import Models
     from plan.closure_prior import finger_reach
+    from plan.planner import Models
     from plan.score_function import ScoreFunction
     from train.inference import load_generators, load_score, score_label_dirs
 
