@@ -76,6 +76,40 @@ def _plan_stage(args) -> int:
     return 0
 
 
+def _prior(args) -> int:
+    from datagen.dataset import load_dataset
+    from plan.closure_prior import finger_reach
+    from plan.prior_map import prior_map, render_prior_map
+    from plan.scene import load_scene
+    from pregrasp.io.atomic_write import atomic_dir, write_json
+    from pregrasp.params import resolve_params
+    from train.inference import load_generators
+
+    params = resolve_params(args.params, args.profile)
+    names = args.scenario or list(params["plan"]["scenarios"])
+    scenes = [load_scene(n, params) for n in names]  # every bad name fails before any work
+    ds = load_dataset(Path(args.dataset))
+    cvae = load_generators(params, Path(args.models) / "cvae", ds.params_hash)
+    reach = finger_reach(ds.contacts, float(params["plan"].get("reach_margin", 0.1)))
+    rows = []
+    with atomic_dir(args.out) as tmp:  # all scenes or nothing
+        for scene in scenes:
+            pm = prior_map(scene, cvae, int(params["train"]["cloud_points"]), reach, ds.contacts, params,
+                           int(args.seed), int(args.queries))
+            render_prior_map(pm, scene, tmp / f"{pm.scenario}.png")
+            s = pm.summary()
+            rows.append(s)
+            p = {m: v["pass"] for m, v in s["by_mode"].items()}
+            print(f"{pm.scenario}: prior in context {s['prior_context']:.3f}, free {s['prior_free']:.3f}; "
+                  f"two-finger completions pass spacing {p['both']['spacing']:.2f}, reach {p['both']['reach']:.2f}, "
+                  f"wrench {p['both']['wrench']:.2f}; middle/ring/little from the index "
+                  f"{'/'.join(f'{d * 100:.0f}' for d in s['spread_m']['completions'])} cm "
+                  f"(dataset {'/'.join(f'{d * 100:.0f}' for d in s['spread_m']['dataset'])} cm)", flush=True)
+        write_json(tmp / "prior.json", {"scenarios": rows})
+    print(f"-> {args.out}/prior.json and one picture per scene")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Adds ``plan`` and ``plan-stage``."""
     q = sub.add_parser("plan-stage", help="the DVC 'plan' stage: every scenario x seed of the profile (resumes)")
@@ -100,6 +134,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--motion-order", choices=("reverse", "forward"), default=None,
                    help="keyframe solving order of the motion synthesis (default: plan.motion.order)")
     p.set_defaults(func=_plan)
+    r = sub.add_parser("plan-prior", help="the closure prior of the generators over each scene's contact graph "
+                                          "(can they close a hand-sized grasp there at all?)")
+    r.add_argument("--scenario", action="append", default=None,
+                   help="a name or .yaml path; repeat for several (default: plan.scenarios)")
+    r.add_argument("--out", required=True)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--queries", type=int, default=2000, help="graph queries per mode and scene, at most")
+    r.add_argument("--params", default="params.yaml")
+    r.add_argument("--profile", default=None)
+    r.add_argument("--models", default="data/train", help="folder with cvae/")
+    r.add_argument("--dataset", default="data/datagen")
+    r.set_defaults(func=_prior)
 
 
 __all__ = ["register"]

@@ -91,13 +91,10 @@ def nearest_sample(tree: cKDTree, pts: np.ndarray, query: np.ndarray, clear: np.
     return idx
 
 
-def closure_rate(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.ndarray, tree: cKDTree,
-                 wcfg, reach: np.ndarray | None = None, clear: np.ndarray | None = None) -> np.ndarray:
-    """(B,) fraction of completions ``tips`` (B, S, 5, 3) object frame, ``active`` (5,) contacting
-    fingers, that pass spacing, ``reach`` ((5, 5) metres, :func:`finger_reach`; None: no limit)
-    and any-three wrench closure once projected onto the surface samples ``pts``/``nrm`` (M, 3)
-    (``tree`` over ``pts``), onto the ``clear`` (M,) ones only when given."""
-    B, S = tips.shape[:2]
+def _projected(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.ndarray, tree: cKDTree,
+               reach: np.ndarray | None, clear: np.ndarray | None):
+    """(contacts (C, 5, 3), normals (C, 5, 3), spacing ok (C,), reach ok (C,)) for completions
+    ``tips`` (B, S, 5, 3) flattened to C = B S, projected as :func:`closure_rate` does."""
     flat = tips.reshape(-1, 5, 3)
     idx = nearest_sample(tree, pts, flat.reshape(-1, 3), clear).reshape(-1, 5)
     c, n = pts[idx], nrm[idx]
@@ -105,16 +102,46 @@ def closure_rate(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.
     ca = c[:, a]
     gap = np.linalg.norm(ca[:, :, None] - ca[:, None], axis=-1) + np.eye(len(a)) * 1e9
     ok_space = gap.reshape(len(flat), -1).min(1) >= MIN_CONTACT_SPACING_M
+    ok_reach = np.ones(len(flat), bool)
     if reach is not None:
-        ok_space &= (gap <= np.asarray(reach)[np.ix_(a, a)] + np.eye(len(a)) * 1e9).reshape(len(flat), -1).all(1)
-    ok = np.zeros(len(flat), bool)
-    for trio in combinations(a.tolist(), 3):
-        t = list(trio)
-        todo = np.flatnonzero(ok_space & ~ok)
-        if len(todo) == 0:
+        ok_reach = (gap <= np.asarray(reach)[np.ix_(a, a)] + np.eye(len(a)) * 1e9).reshape(len(flat), -1).all(1)
+    return c, n, ok_space, ok_reach
+
+
+def _any_three_closure(c: np.ndarray, n: np.ndarray, active: np.ndarray, todo: np.ndarray, wcfg) -> np.ndarray:
+    """(C,) bool: some three of the ``active`` fingers of contacts ``c``/normals ``n`` (C, 5, 3) are in
+    wrench closure, tested only on the rows where ``todo`` (C,) holds (False elsewhere)."""
+    ok = np.zeros(len(c), bool)
+    for trio in combinations(np.flatnonzero(active).tolist(), 3):
+        rows = np.flatnonzero(todo & ~ok)
+        if len(rows) == 0:
             break
-        ok[todo[wrench_closure_batched(c[todo][:, t], n[todo][:, t], wcfg).feasible]] = True
-    return ok.reshape(B, S).mean(1)
+        t = list(trio)
+        ok[rows[wrench_closure_batched(c[rows][:, t], n[rows][:, t], wcfg).feasible]] = True
+    return ok
+
+
+def closure_rate(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.ndarray, tree: cKDTree,
+                 wcfg, reach: np.ndarray | None = None, clear: np.ndarray | None = None) -> np.ndarray:
+    """(B,) fraction of completions ``tips`` (B, S, 5, 3) object frame, ``active`` (5,) contacting
+    fingers, that pass spacing, ``reach`` ((5, 5) metres, :func:`finger_reach`; None: no limit)
+    and any-three wrench closure once projected onto the surface samples ``pts``/``nrm`` (M, 3)
+    (``tree`` over ``pts``), onto the ``clear`` (M,) ones only when given."""
+    B, S = tips.shape[:2]
+    c, n, ok_space, ok_reach = _projected(tips, active, pts, nrm, tree, reach, clear)
+    return _any_three_closure(c, n, active, ok_space & ok_reach, wcfg).reshape(B, S).mean(1)
+
+
+def closure_checks(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.ndarray, tree: cKDTree,
+                   wcfg, reach: np.ndarray | None = None, clear: np.ndarray | None = None) -> np.ndarray:
+    """(B, S, 3) bool: each completion's spacing, reach and wrench-closure test on its own (the
+    wrench test also on completions that fail the other two), with :func:`closure_rate`'s
+    arguments; a completion passes the prior when all three hold. For diagnosis: which test
+    rejects a generator's completions (:mod:`plan.prior_map`)."""
+    B, S = tips.shape[:2]
+    c, n, ok_space, ok_reach = _projected(tips, active, pts, nrm, tree, reach, clear)
+    ok_wrench = _any_three_closure(c, n, active, np.ones(len(c), bool), wcfg)
+    return np.stack([ok_space, ok_reach, ok_wrench], -1).reshape(B, S, 3)
 
 
 class ClosurePrior:
@@ -135,12 +162,22 @@ class ClosurePrior:
     def __call__(self, conds: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
         """(B,) for conditions (B, 6) and the object's pose (4, 4) object -> world, one for all or
         one per condition (B, 4, 4); ``poses`` None (or no boxes): context-free."""
+        return self._apply(conds, poses, closure_rate, ())
+
+    def checks(self, conds: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
+        """(B, samples, 3) bool: :func:`closure_checks` of each condition's completions, with the
+        arguments of :meth:`__call__`; rows with no finger given are all False."""
+        return self._apply(conds, poses, closure_checks, (self.samples, 3)).astype(bool)
+
+    def _apply(self, conds: np.ndarray, poses: np.ndarray | None, fn, shape: tuple) -> np.ndarray:
+        """``fn`` (:func:`closure_rate` or :func:`closure_checks`) per group of rows that share a
+        contact mask and a pose; (B, *shape) zeros where no finger is given."""
         conds = np.asarray(conds, float).reshape(-1, 6)
         # a graph's one-finger queries repeat across the other triangle: each distinct one once
         uniq, inv = np.unique(conds, axis=0, return_inverse=True)
         inv = inv.reshape(-1)
         tips, groups = self._completions(uniq)
-        out = np.zeros(len(conds))
+        out = np.zeros((len(conds), *shape))
         if poses is None or not self.boxes:  # context-free: one group of rows, the whole surface
             pose_of, clears = np.zeros(len(conds), int), [None]
         else:
@@ -153,8 +190,8 @@ class ClosurePrior:
             for k, clear in enumerate(clears):
                 rows = np.flatnonzero(of_mask & (pose_of == k))
                 if len(rows):
-                    out[rows] = closure_rate(tips[inv[rows]], np.array(active), self.pts, self.nrm, self.tree,
-                                             self.wcfg, self.reach, clear)
+                    out[rows] = fn(tips[inv[rows]], np.array(active), self.pts, self.nrm, self.tree,
+                                   self.wcfg, self.reach, clear)
         return out
 
     def _completions(self, conds: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -186,4 +223,5 @@ class ClosurePrior:
         return clear_of_boxes(pw, self.boxes, CONTACT_CLEARANCE_M)
 
 
-__all__ = ["ClosurePrior", "ClosurePriorConfig", "closure_rate", "finger_reach", "nearest_sample"]
+__all__ = ["ClosurePrior", "ClosurePriorConfig", "closure_checks", "closure_rate", "finger_reach",
+           "nearest_sample"]

@@ -148,22 +148,30 @@ def scene_graph(scene, sf, top_percent: float, seed: int):
 def scene_score(scene, models: Models, params: dict, seed: int):
     """The score function the planner ranks by in ``scene``: f_theta, times the closure prior of
     the scene's object when ``plan.closure_prior.enabled`` (:mod:`plan.closure_prior`)."""
+    prior = scene_prior(scene, models.cvae, models.cloud_points, models.reach, params, seed)
+    return models.score if prior is None else models.score.with_prior(prior)
+
+
+def scene_prior(scene, cvae: dict, cloud_points: int, reach, params: dict, seed: int, force: bool = False):
+    """The closure prior (:class:`plan.closure_prior.ClosurePrior`) of the scene's object as
+    ``plan.closure_prior`` configures it, or None when it is disabled (and not ``force``d);
+    ``reach`` (5, 5) metres from :func:`plan.closure_prior.finger_reach`."""
     from plan.closure_prior import ClosurePrior, ClosurePriorConfig
 
     cfg = ClosurePriorConfig.from_dict(params["plan"].get("closure_prior"))
-    if not cfg.enabled:
-        return models.score
+    if not (cfg.enabled or force):
+        return None
     dg = params.get("datagen", {})
     wcfg = WrenchConfig(mu=float(dg.get("mu", 0.5)), f_min_N=float(dg.get("f_min_N", 0.5)))
-    cloud = object_cloud(scene.obj.points, models.cloud_points, 0)
+    cloud = object_cloud(scene.obj.points, cloud_points, 0)
     # the surface samples the completion check projects onto (datagen.cell.PreparedCell), not the
     # object's 4x coarser points: on the plate scene's thin dish the two put a finger on different
     # faces (measured: a final state the prior passed whose every completion failed the check)
     pts, nrm = surface_points(scene.obj.mesh, SURFACE_SAMPLES, seed)
-    return models.score.with_prior(ClosurePrior(
-        models.cvae, cloud, pts, nrm, wcfg, cfg.samples, seed,
-        boxes=scene.boxes if cfg.exposed else (), contact_rule=str(params["plan"].get("contact_rule", "distance")),
-        reach=models.reach if cfg.reach else None))
+    return ClosurePrior(cvae, cloud, pts, nrm, wcfg, cfg.samples, seed,
+                        boxes=scene.boxes if cfg.exposed else (),
+                        contact_rule=str(params["plan"].get("contact_rule", "distance")),
+                        reach=reach if cfg.reach else None)
 
 
 def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) -> PlanResult:

@@ -137,3 +137,56 @@ def test_nearest_sample_among_the_clear_ones_is_exact():
         sub = np.flatnonzero(clear) if clear.any() else np.arange(500)
         want = sub[cKDTree(pts[sub]).query(q)[1]]
         np.testing.assert_array_equal(nearest_sample(tree, pts, q, clear, k=8), want)
+
+
+def _checks(tips, reach=None):
+    from scipy.spatial import cKDTree
+
+    from plan.closure_prior import closure_checks
+
+    pts, nrm = _box_samples()
+    args = (np.ones(5, bool), pts, nrm, cKDTree(pts), WrenchConfig(mu=0.5, f_min_N=0.5), reach)
+    t = np.asarray(tips, float)[:, None]
+    return closure_checks(t, *args)[:, 0], closure_rate(t, *args)
+
+
+def test_closure_checks_name_the_test_that_fails_and_agree_with_the_rate():
+    from plan.closure_prior import finger_reach
+
+    stacked = [list(p) for p in PINCH]
+    stacked[3] = [0.03, 0.0, 0.045]
+    checks, rate = _checks([PINCH, ONE_FACE, stacked])  # (3, 3): spacing, reach, wrench
+    np.testing.assert_array_equal(checks[:, :2], [[True, True], [True, True], [False, True]])
+    np.testing.assert_array_equal(checks[:2, 2], [True, False])
+    np.testing.assert_allclose(checks.all(-1), rate)
+    half = finger_reach(np.asarray(PINCH)[None], 0.0) * 0.5  # a dataset whose grasps are half as wide
+    checks, rate = _checks([PINCH], half)
+    np.testing.assert_array_equal(checks, [[True, False, True]])
+    np.testing.assert_allclose(rate, [0.0])
+
+
+# a five-finger grasp across the 20 cm width of the food container, clear of its table
+ACROSS = [[-0.1, 0.0, 0.0], [0.1, 0.03, 0.0], [0.1, 0.0, 0.01], [0.1, -0.03, 0.0], [0.1, -0.06, 0.01]]
+
+
+def test_prior_map_passes_grasps_within_the_dataset_reach_and_fails_wider_ones():
+    from plan.closure_prior import finger_reach
+    from plan.prior_map import prior_map
+    from plan.scene import load_scene
+    from pregrasp.params import resolve_params
+
+    params = resolve_params("params.yaml", "smoke")
+    scene = load_scene("food_container", params)
+    gens = {m: _FakeGenerator(m, ACROSS) for m in ("thumb", "index", "both")}
+    data = np.asarray(ACROSS)[None]
+    # a wide margin: projecting onto the surface samples moves each finger by up to a few mm
+    pm = prior_map(scene, gens, 64, finger_reach(data, 0.5), data, params, max_queries=50)
+    assert pm.by_mode["both"]["context"] == pytest.approx(1.0)
+    assert pm.by_mode["both"]["pass"] == {"spacing": 1.0, "reach": 1.0, "wrench": 1.0}
+    np.testing.assert_allclose(pm.spread_m["completions"], pm.spread_m["dataset"], atol=1e-4)
+    assert pm.triangle_prior.max() == pytest.approx(1.0)
+    narrow = np.asarray(ACROSS)[None] * [0.5, 1.0, 1.0]  # the dataset's grasps span 10 cm, not 20
+    pm = prior_map(scene, gens, 64, finger_reach(narrow, 0.1), narrow, params, max_queries=50)
+    assert pm.by_mode["both"]["context"] == 0.0 and pm.by_mode["both"]["pass"]["reach"] == 0.0
+    assert pm.by_mode["both"]["pass"]["wrench"] == pytest.approx(1.0)
+    assert pm.triangle_prior.max() == 0.0

@@ -1,0 +1,135 @@
+"""How much of a scene the grasp generator can close a grasp on: the closure prior over the
+contact graph's queries, and which of its tests rejects the completions.
+
+``pregrasp plan prior --scenario NAME ...`` answers, before any planning, the question a failing
+scene raises first: do the generators complete hand-sized, closable grasps on this object at
+all? For every ordered pair of graph triangles it takes the graph's queries (5 placements x
+thumb only, index only, both; :func:`plan.contact_graph.node_queries`), draws ``samples``
+completions per query and applies the prior's three tests to each: fingertip spacing, the
+dataset's finger reach, and any-three wrench closure (:func:`plan.closure_prior.closure_checks`),
+context-free and in context at the scene's start pose. It also measures how far the completed
+fingers sit from the index fingertip against how far they sit in the dataset: a generator that
+stretches its grasps to the size of an object it never saw shows up there first.
+
+Measured with the paper-profile generators: on the four large scene objects (book, keyboard,
+cardboard, food container) no completion of any query passes; the reach test rejects nearly all,
+the completions putting the little finger 20-50 cm from the index where the dataset's grasps have
+it at 7 cm (README, Status).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from plan.contact_graph import node_queries
+from plan.planner import scene_prior
+from train.cvae import MODES
+
+CHECKS = ("spacing", "reach", "wrench")
+
+
+@dataclass
+class PriorMap:
+    """The prior of one scene (see the module docstring); rates are fractions of completions."""
+
+    scenario: str
+    queries: int
+    by_mode: dict = field(default_factory=dict)
+    """mode -> {"free": prior, "context": prior, "pass": {check: rate in context}}."""
+    spread_m: dict = field(default_factory=dict)
+    """{"completions": [middle, ring, little] median distance from the index, metres, of the
+    two-finger completions; "dataset": the same over the dataset's grasps}."""
+    triangle_prior: np.ndarray | None = None
+    """(F,) per graph triangle: the best in-context prior of a query with the thumb (or, index
+    only, the index) on it."""
+
+    def summary(self) -> dict:
+        return {"scenario": self.scenario, "queries": self.queries, "by_mode": self.by_mode,
+                "spread_m": self.spread_m,
+                "prior_free": _mean(m["free"] for m in self.by_mode.values()),
+                "prior_context": _mean(m["context"] for m in self.by_mode.values())}
+
+
+def _mean(xs) -> float:
+    xs = list(xs)
+    return round(float(np.mean(xs)), 4) if xs else 0.0
+
+
+def prior_map(scene, cvae: dict, cloud_points: int, reach: np.ndarray, dataset_contacts: np.ndarray, params: dict,
+              seed: int = 0, max_queries: int = 2000) -> PriorMap:
+    """The :class:`PriorMap` of ``scene`` for generators ``cvae`` (mode -> LitCvae), the dataset's
+    ``reach`` (5, 5) metres and its contacts (n, 5, 3); at most ``max_queries`` queries per mode,
+    drawn at random with ``seed``. The prior is built as the planner builds it
+    (:func:`plan.planner.scene_prior`), enabled whatever ``plan.closure_prior.enabled`` says."""
+    prior = scene_prior(scene, cvae, cloud_points, reach, params, seed, force=True)
+    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    rng = np.random.default_rng(seed)
+    q = node_queries(tri, rng)  # (F, F, 15, 6): placements of thumb only, index only, both
+    F, _, per, _ = q.shape
+    placements = per // len(MODES)
+    out = PriorMap(scenario=scene.manifest.id, queries=0, triangle_prior=np.zeros(F))
+    for m, mode in enumerate(MODES):
+        block = q[:, :, m * placements:(m + 1) * placements].reshape(-1, 6)
+        owner = np.repeat(np.arange(F), F * placements) if mode != "index" else \
+            np.tile(np.repeat(np.arange(F), placements), F)
+        if mode != "both":  # a one-finger query repeats across the other triangle: keep one copy
+            block, first = np.unique(block, axis=0, return_index=True)
+            owner = owner[first]
+        sel = np.sort(rng.choice(len(block), min(int(max_queries), len(block)), replace=False))
+        conds, owner = block[sel], owner[sel]
+        free = prior(conds)
+        checks = prior.checks(conds, scene.object_pose)  # (Q, S, 3)
+        ctx = checks.all(-1).mean(1)
+        out.by_mode[mode] = {"free": round(float(free.mean()), 4), "context": round(float(ctx.mean()), 4),
+                             "pass": {c: round(float(checks[..., i].mean()), 4) for i, c in enumerate(CHECKS)}}
+        np.maximum.at(out.triangle_prior, owner, ctx)
+        out.queries += len(conds)
+        if mode == "both":
+            tips = prior._completions(conds)[0]  # (Q, S, 5, 3)
+            d = np.linalg.norm(tips[:, :, 2:] - tips[:, :, 1:2], axis=-1)
+            out.spread_m["completions"] = np.round(np.median(d.reshape(-1, 3), 0), 4).tolist()
+    c = np.asarray(dataset_contacts, float)
+    out.spread_m["dataset"] = np.round(np.median(np.linalg.norm(c[:, 2:] - c[:, 1:2], axis=-1), 0), 4).tolist()
+    return out
+
+
+def render_prior_map(pm: PriorMap, scene, path: Path) -> Path:
+    """A picture of ``pm.triangle_prior`` on the scene's graph mesh in the world frame, the
+    scene's boxes drawn as outlines; written to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    T = scene.object_pose
+    tri = scene.obj.graph_vertices[scene.obj.graph_faces] @ T[:3, :3].T + T[:3, 3]
+    fig = plt.figure(figsize=(6.4, 5.2))
+    ax = fig.add_subplot(projection="3d")
+    cmap = plt.get_cmap("viridis")
+    ax.add_collection3d(Poly3DCollection(tri, facecolors=cmap(np.clip(pm.triangle_prior, 0, 1)),
+                                         edgecolors="k", linewidths=0.2))
+    corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
+    edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if np.abs(corners[a] - corners[b]).sum() == 2]
+    lo, hi = tri.reshape(-1, 3).min(0), tri.reshape(-1, 3).max(0)
+    for b in scene.boxes:
+        w = (corners * b.half_extents_m) @ b.pose[:3, :3].T + b.pose[:3, 3]
+        ax.add_collection3d(Line3DCollection([w[[a, c]] for a, c in edges], colors="0.5", linewidths=0.6))
+    pad = 0.25 * float((hi - lo).max())
+    ctr, half = (lo + hi) / 2, float((hi - lo).max()) / 2 + pad
+    ax.set(xlim=(ctr[0] - half, ctr[0] + half), ylim=(ctr[1] - half, ctr[1] + half),
+           zlim=(ctr[2] - half, ctr[2] + half), xlabel="x (m)", ylabel="y (m)", zlabel="z (m)")
+    s = pm.summary()
+    ax.set_title(f"{pm.scenario}: closure prior in context {s['prior_context']:.3f} (free {s['prior_free']:.3f})\n"
+                 "triangle colour: best query with a finger on it (0 dark, 1 yellow)", fontsize=9)
+    fig.colorbar(plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1)), ax=ax, shrink=0.6, label="prior")
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+__all__ = ["CHECKS", "PriorMap", "prior_map", "render_prior_map"]
