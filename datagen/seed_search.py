@@ -138,7 +138,9 @@ def _opposition_candidates(cell: PreparedCell, k: int, restarts: int = 4) -> tup
     eligible = np.flatnonzero(cell.clear_of_obstacles)
     pts, nrm = cell.pts, cell.nrm
     idx_out, q_out, a_out = [], [], []
-    for _ in range(k):
+    # no sample clear of the obstacles (a board thinner than the contact clearance lying on a
+    # table): nothing to sample, the cell simply finds no seed
+    for _ in range(k if len(eligible) else 0):
         it = eligible[rng.integers(len(eligible))]
         nt = nrm[it]
         # across: samples facing the thumb (normals opposed) on the far side, near the thumb's line

@@ -106,6 +106,14 @@ def test_same_seed_same_grasps(batch, hand):
         assert getattr(again, name).tobytes() == getattr(batch, name).tobytes()
 
 
+def test_an_object_with_no_exposed_surface_gives_an_empty_cell_not_a_crash():
+    from datagen.generation import generate_cell
+
+    # a 2 mm board lying on the table: every surface sample is within the contact clearance of it
+    b = generate_cell("cardboard", "table", (1.0, 1.0, 1.0), 5, 200, 0, PARAMS)
+    assert len(b) == 0 and b.seeds_found == 0
+
+
 def test_unknown_context_and_object_inside_obstacle():
     from datagen import contexts
 
