@@ -111,9 +111,10 @@ plan:
   top_percent: 10       # keep nodes in the top 10 % of s_c or s_n (Algorithm 1's M)
   reach_gate: true      # thumb-index pairs wider than the dataset's widest grasp score 0 (plan/score_function.py)
   reach_margin: 0.1     # ... widened by this fraction
-  closure_prior: {enabled: true, samples: 4, exposed: true, reach: true}   # rank by f_theta x the exact spacing + wrench part of a label (plan/closure_prior.py)
+  closure_prior: {enabled: true, samples: 4, exposed: true, reach: true, laplace: true}   # rank by f_theta x the exact spacing + wrench part of a label (plan/closure_prior.py)
   n_stages: 2           # N contact stages per path
   budget_paths: 10      # paths tried before giving up
+  distinct_ends: true   # the budget's paths end in distinct nodes (plan/paths.py)
   steps_per_stage: 50   # physics steps per stage at 250 Hz
   settle_steps: 50      # then the fingers hold their last targets this long before the final state (plan/rollout.py)
   knots: 7              # K control changes per stage per finger

@@ -55,6 +55,9 @@ class ClosurePriorConfig:
     """In context, project onto the surface clear of obstacles only (see the module docstring)."""
     reach: bool = True
     """Fail completions that spread two fingers wider than the dataset does (:func:`finger_reach`)."""
+    laplace: bool = True
+    """Rank by the rule-of-succession estimate (k + 1) / (samples + 2) of the closure fraction,
+    k of ``samples`` completions passing, instead of k / samples (see :meth:`ClosurePrior.__call__`)."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "ClosurePriorConfig":
@@ -151,8 +154,9 @@ class ClosurePrior:
 
     def __init__(self, cvae: dict, cloud: np.ndarray, points: np.ndarray, normals: np.ndarray, wcfg,
                  samples: int = 4, seed: int = 0, boxes=(), contact_rule: str = "distance",
-                 reach: np.ndarray | None = None):
+                 reach: np.ndarray | None = None, laplace: bool = False):
         self.cvae, self.cloud, self.wcfg = cvae, np.asarray(cloud, np.float32), wcfg
+        self.laplace = bool(laplace)
         self.pts, self.nrm = np.asarray(points, float), np.asarray(normals, float)
         self.tree = cKDTree(self.pts)
         self.samples, self.seed = int(samples), int(seed)
@@ -161,8 +165,18 @@ class ClosurePrior:
 
     def __call__(self, conds: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
         """(B,) for conditions (B, 6) and the object's pose (4, 4) object -> world, one for all or
-        one per condition (B, 4, 4); ``poses`` None (or no boxes): context-free."""
-        return self._apply(conds, poses, closure_rate, ())
+        one per condition (B, 4, 4); ``poses`` None (or no boxes): context-free.
+
+        With ``laplace`` the fraction of passing completions k / S becomes (k + 1) / (S + 2): four
+        samples that all fail do not prove that no completion passes, and a prior of exactly 0
+        erases the learned score it multiplies. Measured on the bookshelf and keyboard scenes
+        (paper-profile models): at the start pose every node's prior was 0, so every graph node
+        scored 0, the top-10 % pruning kept all 2,304 nodes, the path ranking was a tie decided by
+        node order (all 10 paths tried ended at the same node), and the MPPI objective was flat.
+        The estimate keeps f_theta's ranking where no sample passes, and a state whose samples
+        all pass still outranks it five to one."""
+        rate = self._apply(conds, poses, closure_rate, ())
+        return (rate * self.samples + 1.0) / (self.samples + 2.0) if self.laplace else rate
 
     def checks(self, conds: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
         """(B, samples, 3) bool: :func:`closure_checks` of each condition's completions, with the

@@ -16,8 +16,14 @@ import numpy as np
 from plan.contact_graph import ContactGraph
 
 
-def best_paths(g: ContactGraph, n_nodes: int, k: int) -> list[tuple[float, tuple[int, ...]]]:
-    """The ``k`` highest-scoring paths of ``n_nodes`` nodes: [(score, (node indices...)), ...], high to low."""
+def best_paths(g: ContactGraph, n_nodes: int, k: int, distinct_ends: bool = False
+               ) -> list[tuple[float, tuple[int, ...]]]:
+    """The ``k`` highest-scoring paths of ``n_nodes`` nodes: [(score, (node indices...)), ...], high to low.
+
+    ``distinct_ends``: the best path ending at each node, the ``k`` best of those, so no two
+    paths tried end in the same contact state. Measured on the bookshelf (paper-profile models):
+    all 10 paths of the budget ended at one node and differed only in a first node whose index
+    triangle the thumb-only first stage never touches; the budget bought one attempt ten times."""
     if n_nodes < 1:
         raise ValueError("a path has at least one node")
     V = len(g.nodes)
@@ -38,7 +44,8 @@ def best_paths(g: ContactGraph, n_nodes: int, k: int) -> list[tuple[float, tuple
                     elif item > h[0]:
                         heapq.heapreplace(h, item)
         best = nxt
-    allp = [it for h in best for it in h]
+    allp = [max(h, key=lambda t: (t[0], tuple(-i for i in t[1]))) for h in best if h] if distinct_ends else \
+        [it for h in best for it in h]
     allp.sort(key=lambda t: (-t[0], t[1]))
     return allp[:k]
 

@@ -171,7 +171,7 @@ def scene_prior(scene, cvae: dict, cloud_points: int, reach, params: dict, seed:
     return ClosurePrior(cvae, cloud, pts, nrm, wcfg, cfg.samples, seed,
                         boxes=scene.boxes if cfg.exposed else (),
                         contact_rule=str(params["plan"].get("contact_rule", "distance")),
-                        reach=reach if cfg.reach else None)
+                        reach=reach if cfg.reach else None, laplace=cfg.laplace)
 
 
 def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) -> PlanResult:
@@ -180,7 +180,7 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
     rng = np.random.default_rng(seed)
     sf = scene_score(scene, models, params, seed)
     tri, g = scene_graph(scene, sf, float(pc["top_percent"]), seed)
-    paths = best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]))
+    paths = best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]), bool(pc.get("distinct_ends", False)))
     t_graph = time.perf_counter() - t0
     tip_cfg = FingertipConfig.from_dict(pc.get("fingertip"))
     world = FingertipWorld(scene, tip_cfg)

@@ -80,7 +80,7 @@ def prior_map(scene, cvae: dict, cloud_points: int, reach: np.ndarray, dataset_c
             owner = owner[first]
         sel = np.sort(rng.choice(len(block), min(int(max_queries), len(block)), replace=False))
         conds, owner = block[sel], owner[sel]
-        free = prior(conds)
+        free = prior.checks(conds).all(-1).mean(1)  # raw fractions, whatever plan.closure_prior.laplace says
         checks = prior.checks(conds, scene.object_pose)  # (Q, S, 3)
         ctx = checks.all(-1).mean(1)
         out.by_mode[mode] = {"free": round(float(free.mean()), 4), "context": round(float(ctx.mean()), 4),

@@ -190,3 +190,15 @@ def test_prior_map_passes_grasps_within_the_dataset_reach_and_fails_wider_ones()
     assert pm.by_mode["both"]["context"] == 0.0 and pm.by_mode["both"]["pass"]["reach"] == 0.0
     assert pm.by_mode["both"]["pass"]["wrench"] == pytest.approx(1.0)
     assert pm.triangle_prior.max() == 0.0
+
+
+def test_laplace_estimate_keeps_a_failing_condition_above_zero_and_below_a_passing_one():
+    pts, nrm = _box_samples()
+    gens = {"both": _FakeGenerator("both", PINCH), "thumb": _FakeGenerator("thumb", ONE_FACE),
+            "index": _FakeGenerator("index", INDEX_PINCH)}
+    tok = [INVALID_TOKEN] * 3
+    conds = np.array([PINCH[0] + PINCH[1], PINCH[0] + tok])  # passes 4 of 4; fails 4 of 4
+    raw = ClosurePrior(gens, np.zeros((16, 3)), pts, nrm, WrenchConfig(), samples=4)(conds)
+    est = ClosurePrior(gens, np.zeros((16, 3)), pts, nrm, WrenchConfig(), samples=4, laplace=True)(conds)
+    np.testing.assert_allclose(raw, [1.0, 0.0])
+    np.testing.assert_allclose(est, [5 / 6, 1 / 6])

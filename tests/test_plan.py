@@ -64,6 +64,28 @@ def test_paths_sorted_high_to_low_and_k_best_exact():
                 assert v in g.adjacency[u]
 
 
+def test_distinct_ends_takes_the_best_path_to_each_end_node():
+    rng = np.random.default_rng(2)
+    tri = np.repeat(_tetra(), 2, axis=0)
+    F = len(tri)
+    s_n = np.round(rng.random((F, F)), 1)  # coarse scores: many ties, as when a prior zeroes most nodes
+    g = build_graph(tri, np.zeros((F, F)), s_n, 30.0)
+    for n in (2, 3):
+        every = all_paths(g, n)
+        by_end = {}
+        for s, p in every:  # sorted high to low, ties by node order: the first per end is its best
+            by_end.setdefault(p[-1], (s, p))
+        want = sorted(by_end.values(), key=lambda t: (-t[0], t[1]))[:6]
+        got = best_paths(g, n, 6, distinct_ends=True)
+        assert len({p[-1] for _, p in got}) == len(got) == min(6, len(by_end))
+        assert [s for s, _ in got] == pytest.approx([s for s, _ in want])
+        for sc, p in got:  # each is a best path to its end (which of several tied ones is free)
+            assert sc == pytest.approx(by_end[p[-1]][0])
+            assert sc == pytest.approx(g.s_c[p[0]] + sum(g.s_n[v] for v in p[1:]))
+        plain = best_paths(g, n, 6)
+        assert len({p[-1] for _, p in plain}) < len(plain)  # without the option the ties share an end
+
+
 def test_relocation_rule():
     pairs = np.array([[0, 1], [0, 2], [3, 2]])  # index moves at stage 2, thumb at stage 3
     m, ok = repair_modes(np.array([2, 2, 2]), pairs)
