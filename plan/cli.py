@@ -104,7 +104,8 @@ def _prior(args) -> int:
                   f"two-finger completions pass spacing {p['both']['spacing']:.2f}, reach {p['both']['reach']:.2f}, "
                   f"wrench {p['both']['wrench']:.2f}; middle/ring/little from the index "
                   f"{'/'.join(f'{d * 100:.0f}' for d in s['spread_m']['completions'])} cm "
-                  f"(dataset {'/'.join(f'{d * 100:.0f}' for d in s['spread_m']['dataset'])} cm)", flush=True)
+                  f"(dataset {'/'.join(f'{d * 100:.0f}' for d in s['spread_m']['dataset'])} cm); "
+                  f"edge pinches pass {s['pinch']['all']:.2f}", flush=True)
         write_json(tmp / "prior.json", {"scenarios": rows})
     print(f"-> {args.out}/prior.json and one picture per scene")
     return 0

@@ -11,6 +11,14 @@ context-free and in context at the scene's start pose. It also measures how far 
 fingers sit from the index fingertip against how far they sit in the dataset: a generator that
 stretches its grasps to the size of an object it never saw shows up there first.
 
+Most graph queries cannot be completed by any hand (thumb and index 30 cm apart on a keyboard),
+so the map's averages are small even for a good generator. The ``pinch`` probe asks the plainest
+question instead: thumb and index across the object's thinnest dimension, 1-4 cm from an edge
+(:func:`edge_pinches`), completed context-free. Measured on the keyboard, book and food container:
+the generators trained on YCB objects alone pass 0-3 % of those pinches (middle, ring and little
+finger 13, 20 and 27 cm from the index on the keyboard); with one large slab among the training
+objects, 53-56 % (3, 5 and 8 cm, as in the dataset).
+
 Measured with the paper-profile generators: on the four large scene objects (book, keyboard,
 cardboard, food container) no completion of any query passes; the reach test rejects nearly all,
 the completions putting the little finger 20-50 cm from the index where the dataset's grasps have
@@ -29,6 +37,8 @@ from plan.planner import scene_prior
 from train.cvae import MODES
 
 CHECKS = ("spacing", "reach", "wrench")
+PINCHES = 40
+"""Edge pinches per scene (:func:`edge_pinches`)."""
 
 
 @dataclass
@@ -42,13 +52,15 @@ class PriorMap:
     spread_m: dict = field(default_factory=dict)
     """{"completions": [middle, ring, little] median distance from the index, metres, of the
     two-finger completions; "dataset": the same over the dataset's grasps}."""
+    pinch: dict = field(default_factory=dict)
+    """The edge-pinch probe (module docstring): {check: pass rate, "all": prior, "pinches": n}."""
     triangle_prior: np.ndarray | None = None
     """(F,) per graph triangle: the best in-context prior of a query with the thumb (or, index
     only, the index) on it."""
 
     def summary(self) -> dict:
         return {"scenario": self.scenario, "queries": self.queries, "by_mode": self.by_mode,
-                "spread_m": self.spread_m,
+                "spread_m": self.spread_m, "pinch": self.pinch,
                 "prior_free": _mean(m["free"] for m in self.by_mode.values()),
                 "prior_context": _mean(m["context"] for m in self.by_mode.values())}
 
@@ -56,6 +68,22 @@ class PriorMap:
 def _mean(xs) -> float:
     xs = list(xs)
     return round(float(np.mean(xs)), 4) if xs else 0.0
+
+
+def edge_pinches(bounds: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """(n, 6) two-finger conditions (object frame) for an object with axis-aligned ``bounds``
+    (2, 3): thumb and index on the two faces of the thinnest dimension, 1-4 cm in from the
+    maximum face of the next axis, anywhere (3 cm from the ends) along the third."""
+    lo, hi = np.asarray(bounds, float)
+    ext = hi - lo
+    thin = int(np.argmin(ext))
+    a, b = [k for k in range(3) if k != thin]
+    p = np.repeat(((lo + hi) / 2)[None], n, 0)
+    p[:, a] = hi[a] - rng.uniform(0.01, min(0.04, ext[a] / 2), n)
+    p[:, b] = rng.uniform(lo[b] + min(0.03, ext[b] / 4), hi[b] - min(0.03, ext[b] / 4), n)
+    thumb, index = p.copy(), p.copy()
+    thumb[:, thin], index[:, thin] = lo[thin], hi[thin]
+    return np.concatenate([thumb, index], 1)
 
 
 def prior_map(scene, cvae: dict, cloud_points: int, reach: np.ndarray, dataset_contacts: np.ndarray, params: dict,
@@ -91,6 +119,9 @@ def prior_map(scene, cvae: dict, cloud_points: int, reach: np.ndarray, dataset_c
             tips = prior._completions(conds)[0]  # (Q, S, 5, 3)
             d = np.linalg.norm(tips[:, :, 2:] - tips[:, :, 1:2], axis=-1)
             out.spread_m["completions"] = np.round(np.median(d.reshape(-1, 3), 0), 4).tolist()
+    ch = prior.checks(edge_pinches(scene.obj.mesh.bounds, PINCHES, rng))  # context-free, (P, S, 3)
+    out.pinch = {"pinches": PINCHES, **{c: round(float(ch[..., i].mean()), 4) for i, c in enumerate(CHECKS)},
+                 "all": round(float(ch.all(-1).mean()), 4)}
     c = np.asarray(dataset_contacts, float)
     out.spread_m["dataset"] = np.round(np.median(np.linalg.norm(c[:, 2:] - c[:, 1:2], axis=-1), 0), 4).tolist()
     return out
@@ -132,4 +163,4 @@ def render_prior_map(pm: PriorMap, scene, path: Path) -> Path:
     return path
 
 
-__all__ = ["CHECKS", "PriorMap", "prior_map", "render_prior_map"]
+__all__ = ["CHECKS", "PINCHES", "PriorMap", "edge_pinches", "prior_map", "render_prior_map"]

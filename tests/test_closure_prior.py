@@ -185,11 +185,24 @@ def test_prior_map_passes_grasps_within_the_dataset_reach_and_fails_wider_ones()
     assert pm.by_mode["both"]["pass"] == {"spacing": 1.0, "reach": 1.0, "wrench": 1.0}
     np.testing.assert_allclose(pm.spread_m["completions"], pm.spread_m["dataset"], atol=1e-4)
     assert pm.triangle_prior.max() == pytest.approx(1.0)
+    assert pm.pinch["all"] == pytest.approx(1.0)  # the fake completes every pinch with ACROSS
     narrow = np.asarray(ACROSS)[None] * [0.5, 1.0, 1.0]  # the dataset's grasps span 10 cm, not 20
     pm = prior_map(scene, gens, 64, finger_reach(narrow, 0.1), narrow, params, max_queries=50)
     assert pm.by_mode["both"]["context"] == 0.0 and pm.by_mode["both"]["pass"]["reach"] == 0.0
     assert pm.by_mode["both"]["pass"]["wrench"] == pytest.approx(1.0)
-    assert pm.triangle_prior.max() == 0.0
+    assert pm.triangle_prior.max() == 0.0 and pm.pinch["all"] == 0.0
+
+
+def test_edge_pinches_oppose_across_the_thinnest_dimension_near_an_edge():
+    from plan.prior_map import edge_pinches
+
+    bounds = np.array([[-0.12, -0.36, -0.03], [0.12, 0.36, 0.03]])  # a 24 x 72 x 6 cm slab
+    c = edge_pinches(bounds, 200, np.random.default_rng(0)).reshape(-1, 2, 3)
+    np.testing.assert_allclose(c[:, 0, 2], -0.03)
+    np.testing.assert_allclose(c[:, 1, 2], 0.03)
+    np.testing.assert_allclose(c[:, 0, :2], c[:, 1, :2])
+    assert np.all((0.12 - c[:, :, 0] >= 0.01) & (0.12 - c[:, :, 0] <= 0.04))
+    assert np.all(np.abs(c[:, :, 1]) <= 0.36 - 0.03)
 
 
 def test_laplace_estimate_keeps_a_failing_condition_above_zero_and_below_a_passing_one():
