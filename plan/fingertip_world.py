@@ -30,6 +30,10 @@ class FingertipConfig:
     k_N_per_m: float = 50.0
     damping_N_s_per_m: float = 2.0
     force_cap_N: float = 20.0
+    max_speed_m_s: float | None = None
+    """PhysX's cap on each fingertip's speed (None: none). A 30 g tip pushed by a few newtons
+    against 2 N s/m of damping reaches 1.5-2 m/s, 6-8 mm per 4 ms step, and lands that deep in
+    the object before the contact stops it (see ``params.yaml: plan.fingertip``)."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "FingertipConfig":
@@ -52,6 +56,9 @@ class FingertipWorld:
         self.bodies = [self.sim.add_sphere(tip.radius_m, tip.mass_kg, _pose(PARK[i]), f, mu, gravity=False,
                                        lock_rotation=True)
                        for i, f in enumerate(FINGERS)]
+        if tip.max_speed_m_s is not None:
+            for b in self.bodies:
+                b.set_max_linear_velocity(float(tip.max_speed_m_s))
         self.dt = cfg.timestep_s
         self.initial = self.sim.pack(canonical=True)
 

@@ -363,3 +363,20 @@ def test_mppi_cost_charges_lost_stages_and_final_speed():
     J = rollout_costs([roll(0, 0.0), roll(1, 0.0), roll(0, 0.2)], Fn(), scene,
                       MppiConfig(lost_penalty=0.5, speed_penalty=2.0))
     np.testing.assert_allclose(J, [-0.6, -0.1, -0.2])
+
+
+def test_fingertip_speed_cap_holds_a_tip_pushed_at_a_far_target(world):
+    from plan.fingertip_world import FingertipConfig, FingertipWorld
+
+    scene, _ = world
+    speeds = {}
+    for cap in (None, 0.3):
+        w = FingertipWorld(scene, FingertipConfig(max_speed_m_s=cap))
+        w.place(0, np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]))  # 1 m above the container
+        top = 0.0
+        for _ in range(60):  # pushed at 20 N (the cap) towards a point 1 m away, nothing in between
+            w.step(np.array([[1.0, 0.0, 1.0], [0.0, 0.0, 0.0]]), np.array([True, False]))
+            top = max(top, float(np.linalg.norm(w.bodies[0].linear_velocity)))
+        speeds[cap] = top
+    assert speeds[None] > 1.0  # uncapped, the tip runs away (m/s)
+    assert speeds[0.3] <= 0.3 + 1e-3
