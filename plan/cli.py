@@ -8,21 +8,28 @@ from pathlib import Path
 from pregrasp.cli.executor_option import add_executor_options, apply_executor_options
 
 
-def load_models(params: dict, train_dir: Path, dataset_dir: Path):
+def load_generators_and_reach(params: dict, train_dir: Path, dataset_dir: Path):
+    """(dataset, generators (mode -> LitCvae) from ``train_dir/cvae``, the dataset's finger reach
+    (5, 5) metres widened by ``plan.reach_margin``, :func:`plan.closure_prior.finger_reach`)."""
     from datagen.dataset import load_dataset
-    from datagen.grasp_library import GraspLibrary
     from plan.closure_prior import finger_reach
-    from plan.planner import Models
-    from plan.score_function import ScoreFunction
-    from train.inference import load_generators, load_score, score_label_dirs
+    from train.inference import load_generators
 
     ds = load_dataset(dataset_dir)
-    score = load_score(params, train_dir / "score", score_label_dirs(train_dir), params["plan"]["score_variant"])
     cvae = load_generators(params, train_dir / "cvae", ds.params_hash)
+    return ds, cvae, finger_reach(ds.contacts, float(params["plan"].get("reach_margin", 0.1)))
+
+
+def load_models(params: dict, train_dir: Path, dataset_dir: Path):
+    from datagen.grasp_library import GraspLibrary
+    from plan.planner import Models
+    from plan.score_function import ScoreFunction
+    from train.inference import load_score, score_label_dirs
+
+    score = load_score(params, train_dir / "score", score_label_dirs(train_dir), params["plan"]["score_variant"])
+    ds, cvae, reach = load_generators_and_reach(params, train_dir, dataset_dir)  # one reach for both gates
     n = int(params["train"]["cloud_points"])
-    pc = params["plan"]
-    reach = finger_reach(ds.contacts, float(pc.get("reach_margin", 0.1)))  # one pass over the dataset, both gates
-    thumb_index = float(reach[0, 1]) if pc.get("reach_gate", True) else None
+    thumb_index = float(reach[0, 1]) if params["plan"].get("reach_gate", True) else None
     return Models(score=ScoreFunction(score, n, int(params["train"]["seed"]), thumb_index), cvae=cvae,
                   library=GraspLibrary(ds.contacts, ds.hand_q, ds.object_pose, ds.object_id), cloud_points=n,
                   reach=reach)
@@ -77,20 +84,15 @@ def _plan_stage(args) -> int:
 
 
 def _prior(args) -> int:
-    from datagen.dataset import load_dataset
-    from plan.closure_prior import finger_reach
     from plan.prior_map import prior_map, render_prior_map
     from plan.scene import load_scene
     from pregrasp.io.atomic_write import atomic_dir, write_json
     from pregrasp.params import resolve_params
-    from train.inference import load_generators
 
     params = resolve_params(args.params, args.profile)
     names = args.scenario or list(params["plan"]["scenarios"])
     scenes = [load_scene(n, params) for n in names]  # every bad name fails before any work
-    ds = load_dataset(Path(args.dataset))
-    cvae = load_generators(params, Path(args.models) / "cvae", ds.params_hash)
-    reach = finger_reach(ds.contacts, float(params["plan"].get("reach_margin", 0.1)))
+    ds, cvae, reach = load_generators_and_reach(params, Path(args.models), Path(args.dataset))
     rows = []
     with atomic_dir(args.out) as tmp:  # all scenes or nothing
         for scene in scenes:

@@ -190,7 +190,7 @@ class ClosurePrior:
         # a graph's one-finger queries repeat across the other triangle: each distinct one once
         uniq, inv = np.unique(conds, axis=0, return_inverse=True)
         inv = inv.reshape(-1)
-        tips, groups = self._completions(uniq)
+        tips, groups = self.completions(uniq)
         out = np.zeros((len(conds), *shape))
         if poses is None or not self.boxes:  # context-free: one group of rows, the whole surface
             pose_of, clears = np.zeros(len(conds), int), [None]
@@ -208,7 +208,7 @@ class ClosurePrior:
                                    self.wcfg, self.reach, clear)
         return out
 
-    def _completions(self, conds: np.ndarray) -> tuple[np.ndarray, dict]:
+    def completions(self, conds: np.ndarray) -> tuple[np.ndarray, dict]:
         """(completions (U, S, 5, 3), {contact mask as a tuple: rows with it}) for distinct
         conditions (U, 6); rows with no finger given keep zeros and are in no group."""
         c = conds.reshape(-1, 2, 3)

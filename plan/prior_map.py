@@ -116,7 +116,7 @@ def prior_map(scene, cvae: dict, cloud_points: int, reach: np.ndarray, dataset_c
         np.maximum.at(out.triangle_prior, owner, ctx)
         out.queries += len(conds)
         if mode == "both":
-            tips = prior._completions(conds)[0]  # (Q, S, 5, 3)
+            tips = prior.completions(conds)[0]  # (Q, S, 5, 3)
             d = np.linalg.norm(tips[:, :, 2:] - tips[:, :, 1:2], axis=-1)
             out.spread_m["completions"] = np.round(np.median(d.reshape(-1, 3), 0), 4).tolist()
     ch = prior.checks(edge_pinches(scene.obj.mesh.bounds, PINCHES, rng))  # context-free, (P, S, 3)

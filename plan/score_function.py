@@ -7,15 +7,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from plan.closure_prior import finger_reach
 from train.clouds import context_cloud
 from train.cvae import INVALID_TOKEN
-
-
-def thumb_index_reach(contacts: np.ndarray, margin: float) -> float:
-    """The widest thumb-index spacing (m) among certified grasps ``contacts`` (n, 5, 3), widened
-    by the fraction ``margin``: no grasp the dataset holds spreads the two fingers wider."""
-    return float(finger_reach(contacts, margin)[0, 1])
 
 
 class ScoreFunction:

@@ -263,12 +263,13 @@ def _constant_score_model(value: float):
 def test_reach_gate_zeroes_only_pairs_wider_than_the_dataset_allows():
     import torch
 
-    from plan.score_function import ScoreFunction, thumb_index_reach
+    from plan.closure_prior import finger_reach
+    from plan.score_function import ScoreFunction
     from train.cvae import INVALID_TOKEN
 
     contacts = np.zeros((3, 5, 3))
     contacts[:, 1, 0] = [0.05, 0.08, 0.10]
-    reach = thumb_index_reach(contacts, 0.1)
+    reach = float(finger_reach(contacts, 0.1)[0, 1])  # the thumb-index entry: what the planner gates by
     assert abs(reach - 0.11) < 1e-12
     tok = [INVALID_TOKEN] * 3
     conds = np.array([[0, 0, 0, 0.10, 0, 0], [0, 0, 0, 0.12, 0, 0], [0, 0, 0] + tok, tok + [0.5, 0, 0]])
