@@ -1,7 +1,7 @@
 """How much of a scene the grasp generator can close a grasp on: the closure prior over the
 contact graph's queries, and which of its tests rejects the completions.
 
-``pregrasp plan prior --scenario NAME ...`` answers, before any planning, the question a failing
+``pregrasp plan-prior --scenario NAME ...`` answers, before any planning, the question a failing
 scene raises first: do the generators complete hand-sized, closable grasps on this object at
 all? For every ordered pair of graph triangles it takes the graph's queries (5 placements x
 thumb only, index only, both; :func:`plan.contact_graph.node_queries`), draws ``samples``
@@ -17,12 +17,12 @@ question instead: thumb and index across the object's thinnest dimension, 1-4 cm
 (:func:`edge_pinches`), completed context-free. Measured on the keyboard, book and food container:
 the generators trained on YCB objects alone pass 0-3 % of those pinches (middle, ring and little
 finger 13, 20 and 27 cm from the index on the keyboard); with one large slab among the training
-objects, 53-56 % (3, 5 and 8 cm, as in the dataset).
+objects, 29-56 % (3, 5 and 8 cm on the keyboard, as in the dataset).
 
-Measured with the paper-profile generators: on the four large scene objects (book, keyboard,
-cardboard, food container) no completion of any query passes; the reach test rejects nearly all,
-the completions putting the little finger 20-50 cm from the index where the dataset's grasps have
-it at 7 cm (README, Status).
+Measured with those YCB-only generators over the graph queries of the four large scene objects
+(book, keyboard, cardboard, food container): the reach test passes 1-7 % of the two-finger
+completions, whose little finger sits a median 15-23 cm from the index against 7 cm in the
+dataset (README, Status).
 """
 
 from __future__ import annotations
