@@ -3,7 +3,8 @@ the thumb and index fingertips as small free spheres (sized like Shadow fingerti
 pushed by f = -k (p - p_target) - c v, capped at ``force_cap_N``. Forces reach the object only
 through contacts, with the scene's friction; the object has its real mass and inertia.
 
-A detached finger is parked far from the scene. Every rollout starts from a saved physics state
+A finger placed on a contact is put clear of the object's collision parts (see
+:meth:`FingertipWorld.place`). A detached finger is parked far from the scene. Every rollout starts from a saved physics state
 (``pack``/``unpack``); with ``canonical`` packing, a replay is bit-identical.
 """
 
@@ -12,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from pregrasp.config_dict import config_from_dict
 from pregrasp.sim.physics_config import PhysicsConfig
@@ -19,6 +21,8 @@ from pregrasp.sim.scene_builder import build_scene
 
 FINGERS = ("thumb", "index")
 _ZERO3 = np.zeros(3, np.float32)
+PLACE_CLEARANCE_M = 5e-4
+"""Gap (m) left between a placed fingertip and the object's collision parts; the push closes it."""
 PARK = np.array([[0.0, 0.0, 10.0], [1.0, 0.0, 10.0]])
 """Where detached fingertips wait (world, m): far from any scene."""
 
@@ -60,6 +64,8 @@ class FingertipWorld:
             for b in self.bodies:
                 b.set_max_linear_velocity(float(tip.max_speed_m_s))
         self.dt = cfg.timestep_s
+        # the collision parts as half-spaces (rows n, d with n.x + d <= 0 inside; object frame)
+        self._planes = [ConvexHull(np.asarray(v, float)).equations for v, _ in scene.obj.parts]
         self.initial = self.sim.pack(canonical=True)
 
     # -- state ---------------------------------------------------------------------------
@@ -70,9 +76,28 @@ class FingertipWorld:
         """(2, 3) world positions of the thumb and index fingertip centres."""
         return np.array([np.asarray(b.entity_pose.p, float) for b in self.bodies])
 
+    def clearance(self, centre_w: np.ndarray) -> float:
+        """Lower bound (m) on the distance from a world point to the object's collision parts
+        (negative: the depth inside the nearest part); exact inside a part and on a face's side."""
+        T = self.object_pose()
+        x = (np.asarray(centre_w, float) - T[:3, 3]) @ T[:3, :3]
+        return float(min((P[:, :3] @ x + P[:, 3]).max() for P in self._planes))
+
     def place(self, i: int, point_w: np.ndarray, normal_w: np.ndarray) -> None:
-        """Put fingertip ``i`` on the surface point (touching from outside), at rest."""
-        self.sim.set_object_pose(FINGERS[i], _pose(np.asarray(point_w) + self.tip.radius_m * np.asarray(normal_w)))
+        """Put fingertip ``i`` on the surface point, at rest, touching from outside.
+
+        The point comes from the contact graph's decimated mesh, which cuts inside the collision
+        parts (measured on the foam brick: 15 mm), so the tip is moved out along the normal until
+        it clears them by :data:`PLACE_CLEARANCE_M`; else PhysX would push it out in one step and
+        kick the object (a 14.9 mm fingertip penetration at the start of a stage)."""
+        n = np.asarray(normal_w, float)
+        c = np.asarray(point_w, float) + self.tip.radius_m * n
+        for _ in range(4):  # the bound is exact on a face's side: one move usually clears it
+            gap = self.clearance(c) - self.tip.radius_m
+            if gap >= PLACE_CLEARANCE_M * 0.5:
+                break
+            c = c + (PLACE_CLEARANCE_M - gap) * n
+        self.sim.set_object_pose(FINGERS[i], _pose(c))
         self.sim.set_object_velocity(FINGERS[i])
 
     def park(self, i: int) -> None:

@@ -61,6 +61,7 @@ class PathOutcome:
     wall_s: float = 0.0
     contacts: np.ndarray | None = None  # (5,) bool: the contacting fingers of the completions
     exploded: str | None = None  # the simulation error that ended this path (then no rollout)
+    rejected: str | None = None  # why the trajectory failed the physical checks (then no completion)
 
 
 @dataclass
@@ -83,6 +84,20 @@ def chosen_outcome(outcomes: list[PathOutcome]) -> PathOutcome | None:
     """The path a run reports: the first successful one, else the last one that has a trajectory."""
     ok = [o for o in outcomes if o.rollout is not None]
     return next((o for o in ok if o.r_suc > 0), ok[-1] if ok else None)
+
+
+def physical_failure(record: dict, scene, cfg: CertificationConfig) -> str | None:
+    """Why a recorded trajectory fails the certification's physical checks (penetration, no
+    telekinesis, at rest; the replay is checked once for the reported path), or None."""
+    c = certify(record, scene.obj.mass_kg, scene.obj.inertia, None, cfg)
+    why = []
+    if not c["penetration_ok"]:
+        why.append(f"penetration {1e3 * max(c['max_penetration_fingertip_object_m'], c['max_penetration_object_environment_m']):.1f} mm")
+    if not c["no_telekinesis"]:
+        why.append(f"energy gain {c['max_energy_gain_untouched_J']:.2g} J untouched")
+    if not c["at_rest"]:
+        why.append(f"final speed {c['final_object_speed_m_s']:.3f} m/s")
+    return ", ".join(why) or None
 
 
 def final_mode(active: np.ndarray) -> str | None:
@@ -216,6 +231,15 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
             continue
         t1 = time.perf_counter()
         t_mppi += t1 - tp
+        why = physical_failure(roll.record, scene, ccfg) if pc.get("require_physical", False) else None
+        if why is not None:  # not a pregrasp the simulation vouches for: the next path may be
+            out = PathOutcome(path=tuple(int(v) for v in path), nodes=pairs, path_score=float(score), cost=cost,
+                              r_suc=0.0, final_mode=None, controls=best, rollout=roll,
+                              wall_s=time.perf_counter() - tp, rejected=why)
+            result.outcomes.append(out)
+            if progress:
+                progress(k, out)
+            continue
         mode, tips, feas, q = complete_in_scene(scene, models, roll, int(pc["completions"]), seed + k, params,
                                                 int(pc["check_restarts"]))
         t_complete += time.perf_counter() - t1

@@ -45,7 +45,8 @@ def metrics_of(result, params: dict) -> dict:
         "paths": [{"nodes": o.nodes.tolist(), "path_score": round(o.path_score, 6),
                    "mppi_cost": round(o.cost, 6) if np.isfinite(o.cost) else None,
                    "final_mode": o.final_mode, "r_suc": round(o.r_suc, 6), "wall_s": round(o.wall_s, 3),
-                   **({"exploded": o.exploded} if o.exploded else {})}
+                   **({"exploded": o.exploded} if o.exploded else {}),
+                   **({"rejected": o.rejected} if o.rejected else {})}
                   for o in result.outcomes],
         "score_variant": params["plan"]["score_variant"],
         "profile": params.get("profile"),
@@ -64,7 +65,8 @@ def write_run(out: Path, result, params: dict) -> dict:
             "stage_boundaries": stage_starts(rec["stage"], len(chosen.nodes)),
             "path_nodes": chosen.nodes, "final_contacts": chosen.rollout.final_contacts,
             "completions": chosen.completions if chosen.completions is not None else np.zeros((0, 5, 3)),
-            "feasible": chosen.feasible, "hand_q": chosen.hand_q if chosen.hand_q is not None else np.full(28, np.nan),
+            "feasible": chosen.feasible if chosen.feasible is not None else np.zeros(0, bool),
+            "hand_q": chosen.hand_q if chosen.hand_q is not None else np.full(28, np.nan),
             "controls_modes": chosen.controls.modes, "controls_bary": chosen.controls.bary,
             "controls_knots": chosen.controls.knots,
         })

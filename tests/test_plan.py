@@ -191,6 +191,42 @@ def test_certification_flags_telekinesis_and_passes_physics(world):
     bad = certify(rec, scene.obj.mass_kg, scene.obj.inertia, None, CertificationConfig())
     assert not bad["no_telekinesis"] and not bad["certified"]
     assert rec["object_pose"][-1][2, 3] > rec["object_pose"][0][2, 3] + 0.01
+    # the planner's gate names what failed
+    from plan.planner import physical_failure
+
+    assert physical_failure(honest.record, scene, CertificationConfig()) is None
+    why = physical_failure(rec, scene, CertificationConfig())
+    assert "energy gain" in why and "final speed" in why
+    deep = dict(honest.record, pen_env=np.r_[honest.record["pen_env"][:-1], 0.01])
+    assert physical_failure(deep, scene, CertificationConfig()) == "penetration 10.0 mm"
+
+
+def test_a_tip_placed_on_a_point_inside_the_object_starts_clear_of_its_collision_parts(world):
+    """The contact graph's decimated mesh cuts inside the collision parts; a tip placed there must
+    be moved out (else PhysX pushes it out in one step and kicks the object)."""
+    import trimesh
+
+    from plan.fingertip_world import PLACE_CLEARANCE_M, contact_summary
+
+    scene, w = world
+    w.sim.unpack(w.initial)
+    T = w.object_pose()
+    rng = np.random.default_rng(0)
+    parts = [trimesh.Trimesh(v, f) for v, f in scene.obj.parts]
+    r = w.tip.radius_m
+    for j in rng.choice(len(scene.obj.points), 8, replace=False):
+        p, n = scene.obj.points[j], scene.obj.normals[j]
+        inside = p - 0.01 * n  # 10 mm under the surface, as a decimated face can be
+        w.sim.unpack(w.initial)
+        w.park(1)
+        w.place(0, T[:3, :3] @ inside + T[:3, 3], T[:3, :3] @ n)
+        c = (w.tip_positions()[0] - T[:3, 3]) @ T[:3, :3]
+        # independent of the placement's own half-space bound: exact distances to the part meshes
+        d = min(float(-trimesh.proximity.signed_distance(m, c[None])[0]) for m in parts)
+        assert d >= r + 0.4 * PLACE_CLEARANCE_M
+        assert d <= r + 0.012  # moved out, not thrown away
+        w.step(np.array([c @ T[:3, :3].T + T[:3, 3], [0, 0, 0]]), np.array([True, False]))
+        assert contact_summary(w)["pen_tip"] < 1e-3
 
 
 def test_unknown_scenario_lists_valid_ones():
