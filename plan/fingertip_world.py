@@ -86,10 +86,12 @@ class FingertipWorld:
     def place(self, i: int, point_w: np.ndarray, normal_w: np.ndarray) -> None:
         """Put fingertip ``i`` on the surface point, at rest, touching from outside.
 
-        The point comes from the contact graph's decimated mesh, which cuts inside the collision
-        parts (measured on the foam brick: 15 mm), so the tip is moved out along the normal until
-        it clears them by :data:`PLACE_CLEARANCE_M`; else PhysX would push it out in one step and
-        kick the object (a 14.9 mm fingertip penetration at the start of a stage)."""
+        Point and normal come from the contact graph's decimated mesh, whose triangles can cut
+        across an edge of the collision parts: on the foam brick a point 3.4 mm inside them, off
+        along its triangle's normal by the tip radius, put the tip's centre 5 mm inside the brick.
+        So the tip is moved out along the normal until it clears the parts by
+        :data:`PLACE_CLEARANCE_M`; else PhysX pushes it out in one step and kicks the object
+        (measured there: a 14.9 mm fingertip penetration at the start of a stage)."""
         n = np.asarray(normal_w, float)
         c = np.asarray(point_w, float) + self.tip.radius_m * n
         for _ in range(4):  # the bound is exact on a face's side: one move usually clears it
