@@ -83,6 +83,15 @@ class FingertipWorld:
         x = (np.asarray(centre_w, float) - T[:3, 3]) @ T[:3, :3]
         return float(min((P[:, :3] @ x + P[:, 3]).max() for P in self._planes))
 
+    def environment_overlap(self, i: int) -> float:
+        """How deep (m) fingertip ``i``'s sphere reaches into the scene's deepest box (<= 0: clear)."""
+        c = np.asarray(self.bodies[i].entity_pose.p, float)
+        r, deepest = self.tip.radius_m, -np.inf
+        for b in self.scene_def.boxes:
+            q = np.abs((c - b.pose[:3, 3]) @ b.pose[:3, :3]) - b.half_extents_m
+            deepest = max(deepest, r - (np.linalg.norm(np.maximum(q, 0.0)) + min(q.max(), 0.0)))
+        return float(deepest)
+
     def place(self, i: int, point_w: np.ndarray, normal_w: np.ndarray) -> None:
         """Put fingertip ``i`` on the surface point, at rest, touching from outside.
 

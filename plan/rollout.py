@@ -8,7 +8,9 @@ knots over the stage's steps).
 
 The relocation rule: a finger that was in contact in stage i-1 keeps its contact in stage i (it
 starts where it is; its barycentric variables are ignored), and it may only change triangle if it
-was detached in stage i-1. :func:`repair_modes` enforces this on sampled modes.
+was detached in stage i-1. :func:`repair_modes` enforces this on sampled modes. A finger whose
+new contact would put its sphere inside an obstacle (a face pressed against a neighbour or the
+table) is not placed: it stays detached for the stage, which counts as lost.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ MODE_NAMES = ("thumb", "index", "both")
 LOST_GAP_FRACTION = 0.5
 """A fingertip whose surface is farther than this fraction of its radius from the object has
 lost contact."""
+BLOCKED_OVERLAP_M = 1e-3
+"""A fingertip put on a contact where its sphere reaches deeper than this into an obstacle cannot
+be there: it stays detached for the stage (and the stage counts as lost)."""
 
 
 def repair_modes(modes: np.ndarray, tri_pairs: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -87,9 +92,10 @@ class Rollout:
     final_pose: np.ndarray  # (4, 4)
     final_contacts: np.ndarray  # (2, 3) object frame; token where inactive or lost
     final_active: np.ndarray  # (2,) bool (in contact at the end)
-    lost: int  # stages in which an active finger ended out of contact
+    lost: int  # stages in which an active finger ended out of contact or could not be placed
     record: dict = field(default_factory=dict)  # per-step arrays when recorded
     final_speed: float = 0.0  # m/s, the object's at the end
+    blocked: int = 0  # placements refused because the fingertip would sit inside an obstacle
 
 
 class PathSimulator:
@@ -124,13 +130,13 @@ class PathSimulator:
         N = c.knots.shape[0]
         prev_active = np.zeros(2, bool)
         contacts = np.full((2, 3), INVALID_TOKEN)
-        stage_poses, stage_contacts, lost = [], [], 0
+        stage_poses, stage_contacts, lost, blocked = [], [], 0, 0
         keys = ("object_pose", "tips", "targets", "active", "forces", "stage", "object_velocity",
                 "object_angular_velocity", "pen_tip", "pen_env", "touching")
         rec = {k: [] for k in keys} if record else {}
         for i in range(N):
             T = w.object_pose()
-            act = MODE_ACTIVE[c.modes[i]]
+            act = MODE_ACTIVE[c.modes[i]].copy()
             anchors = np.zeros((2, 3))
             for f in (0, 1):
                 if act[f] and prev_active[f] and contacts[f, 0] != INVALID_TOKEN:
@@ -140,6 +146,13 @@ class PathSimulator:
                     p_obj = c.bary[i, f] @ tri
                     n_w = T[:3, :3] @ self.tri_normals[self.pairs[i, f]]
                     w.place(f, T[:3, :3] @ p_obj + T[:3, 3], n_w)
+                    if w.environment_overlap(f) > BLOCKED_OVERLAP_M:  # e.g. a book's face against its neighbour
+                        w.park(f)
+                        act[f] = False
+                        contacts[f] = INVALID_TOKEN
+                        blocked += 1
+                        lost += 1
+                        continue
                 else:
                     w.park(f)
                     contacts[f] = INVALID_TOKEN
@@ -184,7 +197,8 @@ class PathSimulator:
         final = np.where(final_active[:, None], contacts, INVALID_TOKEN)
         out = Rollout(stage_poses=np.stack(stage_poses), stage_contacts=np.stack(stage_contacts),
                       final_pose=w.object_pose(), final_contacts=final, final_active=final_active, lost=lost,
-                      final_speed=float(np.linalg.norm(np.asarray(w.obj_body.linear_velocity, float))))
+                      final_speed=float(np.linalg.norm(np.asarray(w.obj_body.linear_velocity, float))),
+                      blocked=blocked)
         if record:
             out.record = {k: np.asarray(v) for k, v in rec.items()}
         return out

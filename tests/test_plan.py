@@ -417,3 +417,19 @@ def test_fingertip_speed_cap_holds_a_tip_pushed_at_a_far_target(world):
         speeds[cap] = top
     assert speeds[None] > 1.0  # uncapped, the tip runs away (m/s)
     assert speeds[0.3] <= 0.3 + 1e-3
+
+
+def test_a_finger_whose_placement_lies_inside_an_obstacle_stays_detached(world):
+    """The container stands on the table: a fingertip on its bottom face would be inside the
+    table, so the stage runs without it and counts as lost; a side face is fine."""
+    scene, w = world
+    a, _, tri, n = _top_face_pairs(scene)
+    R = scene.object_pose[:3, :3]
+    bottom = int(np.flatnonzero((n @ R.T)[:, 2] < -0.9)[0])
+    c = Controls(modes=np.array([2]), bary=np.full((1, 2, 3), 1 / 3), knots=np.zeros((1, 2, 3, 3)))
+    r = _sim(scene, w, [[bottom, a]]).run(c, record=True)
+    assert r.blocked == 1 and r.lost >= 1
+    assert not r.record["active"][:, 0].any() and r.record["active"][:, 1].all()
+    assert np.all(r.stage_contacts[0, 0] == INVALID_TOKEN)
+    free = _sim(scene, w, [[a, a]]).run(c, record=True)
+    assert free.blocked == 0 and free.record["active"].all()
