@@ -121,6 +121,7 @@ plan:
   completions: 20       # latent samples of the generator (paper: 20)
   check_restarts: 16
   require_physical: true   # a path counts only if its trajectory passes the physical checks (plan/certification.py)
+  graph_clear_placements: true   # in-context node queries with a fingertip inside an obstacle score 0 (plan/contact_graph.py)
   diversity: false      # true: keep going after the first success and report every distinct one
   fingertip: {radius_m: 0.01, mass_kg: 0.03, k_N_per_m: 50.0, damping_N_s_per_m: 2.0, force_cap_N: 20.0,
               max_speed_m_s: 0.5}   # uncapped tips reached 2 m/s and landed 6-20 mm deep in the object

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from plan.planner import Models, PathOutcome, PlanResult, complete_in_scene, scene_graph, scene_score
+from plan.planner import Models, PathOutcome, PlanResult, complete_in_scene, graph_tip_radius, scene_graph,
+                         scene_score
 from plan.run_output import metrics_of
 from pregrasp.io.atomic_write import write_bytes, write_json
 from train.completion import contact_mask
@@ -43,7 +44,8 @@ def baseline_scene(scene, models: Models, params: dict, seed: int) -> PlanResult
     """The baseline on ``scene``, as a one-path :class:`PlanResult` (no controls, no rollout)."""
     pc = params["plan"]
     t0 = time.perf_counter()
-    tri, g = scene_graph(scene, scene_score(scene, models, params, seed), float(pc["top_percent"]), seed)
+    tri, g = scene_graph(scene, scene_score(scene, models, params, seed), float(pc["top_percent"]), seed,
+                         graph_tip_radius(pc))
     k = top_node(g)
     pair = g.nodes[k]
     centroids = tri[pair].mean(1)  # (2, 3)

@@ -4,7 +4,8 @@ Nodes are ordered pairs of triangles (thumb triangle T1, index triangle T2) of t
 30-50-triangle graph mesh, T1 = T2 allowed. Each node is scored by the score function at 5
 fingertip placements (uniform in each triangle) for each of the three contact modes (thumb only,
 index only, both), 15 queries whose mean is the node's score: in context (s_c: the scene's
-environment distance, occluded points removed) and without it (s_n). A node is kept when either
+environment distance, occluded points removed; a query whose fingertip could not be put at its
+placement without entering an obstacle scores 0) and without it (s_n). A node is kept when either
 score is in the top ``top_percent`` of all nodes; the nodes kept for s_c form V_c, the allowed
 first contact states. Edges join kept nodes that share T1 or T2 (one finger keeps its triangle
 while the other may move), and every node has a self-loop.
@@ -76,10 +77,34 @@ def build_graph(tri: np.ndarray, s_c_all: np.ndarray, s_n_all: np.ndarray, top_p
                         adjacency=connect(nodes), all_s_c=s_c_all, all_s_n=s_n_all)
 
 
+def placements_clear(tri: np.ndarray, pts: np.ndarray, pose: np.ndarray, boxes, radius_m: float,
+                     tolerance_m: float) -> np.ndarray:
+    """(F, n) bool: a fingertip sphere put on each placement ``pts`` (F, n, 3) object frame, off
+    along its triangle's normal by ``radius_m``, stays within ``tolerance_m`` of every box at
+    ``pose`` (the rollout's rule, :data:`plan.rollout.BLOCKED_OVERLAP_M`)."""
+    from plan.fingertip_world import sphere_box_overlap
+
+    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    c = (pts + radius_m * nrm[:, None]).reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
+    return (sphere_box_overlap(c, radius_m, boxes) <= tolerance_m).reshape(pts.shape[:2])
+
+
+def query_clear(clear: np.ndarray) -> np.ndarray:
+    """(F, F, 15) bool per node query of :func:`node_queries`: every given finger's placement clear,
+    from ``clear`` (F, 5) per triangle placement."""
+    F = len(clear)
+    thumb = np.broadcast_to(clear[:, None], (F, F, PLACEMENTS))
+    index = np.broadcast_to(clear[None, :], (F, F, PLACEMENTS))
+    return np.concatenate([thumb, index, thumb & index], axis=2)
+
+
 def score_nodes(score_fn, tri: np.ndarray, cloud_c: np.ndarray, cloud_n: np.ndarray, seed: int,
-                pose: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                pose: np.ndarray | None = None, clear: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(s_c, s_n), each (F, F): mean score of each node's 15 queries with and without context;
-    ``pose`` (4, 4) the object's pose in the context (for the prior's exposed surface)."""
+    ``pose`` (4, 4) the object's pose in the context (for the prior's exposed surface); ``clear``
+    (F, 5) from :func:`placements_clear` on the placements of ``seed``: in context, a query with
+    a finger on a blocked placement scores 0."""
     F = len(tri)
     q = node_queries(tri, np.random.default_rng(seed)).reshape(-1, 6)
     feat = score_fn.features(np.stack([cloud_c, cloud_n]))
@@ -89,6 +114,8 @@ def score_nodes(score_fn, tri: np.ndarray, cloud_c: np.ndarray, cloud_n: np.ndar
     live_c, live_n = raw_c > 0, raw_n > 0
     w_c[live_c] = score_fn.prior_of(q[live_c], pose)
     w_n[live_n] = score_fn.prior_of(q[live_n])
+    if clear is not None:
+        raw_c = raw_c * query_clear(clear).reshape(-1)
     s_c = (raw_c * w_c).reshape(F, F, -1).mean(-1)
     s_n = (raw_n * w_n).reshape(F, F, -1).mean(-1)
     return s_c, s_n

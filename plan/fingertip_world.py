@@ -44,6 +44,18 @@ class FingertipConfig:
         return config_from_dict(cls, d, "plan.fingertip")
 
 
+def sphere_box_overlap(centres_w: np.ndarray, radius_m: float, boxes) -> np.ndarray:
+    """(n,) how deep (m) spheres of ``radius_m`` at ``centres_w`` (n, 3) world reach into the
+    deepest of ``boxes`` (<= 0: clear of all; -inf without boxes)."""
+    c = np.asarray(centres_w, float)
+    deepest = np.full(len(c), -np.inf)
+    for b in boxes:
+        q = np.abs((c - b.pose[:3, 3]) @ b.pose[:3, :3]) - b.half_extents_m
+        sd = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+        deepest = np.maximum(deepest, radius_m - sd)
+    return deepest
+
+
 def _pose(p) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = p
@@ -85,12 +97,8 @@ class FingertipWorld:
 
     def environment_overlap(self, i: int) -> float:
         """How deep (m) fingertip ``i``'s sphere reaches into the scene's deepest box (<= 0: clear)."""
-        c = np.asarray(self.bodies[i].entity_pose.p, float)
-        r, deepest = self.tip.radius_m, -np.inf
-        for b in self.scene_def.boxes:
-            q = np.abs((c - b.pose[:3, 3]) @ b.pose[:3, :3]) - b.half_extents_m
-            deepest = max(deepest, r - (np.linalg.norm(np.maximum(q, 0.0)) + min(q.max(), 0.0)))
-        return float(deepest)
+        c = np.asarray(self.bodies[i].entity_pose.p, float)[None]
+        return float(sphere_box_overlap(c, self.tip.radius_m, self.scene_def.boxes)[0])
 
     def place(self, i: int, point_w: np.ndarray, normal_w: np.ndarray) -> None:
         """Put fingertip ``i`` on the surface point, at rest, touching from outside.

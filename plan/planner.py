@@ -19,11 +19,11 @@ import numpy as np
 from datagen.cell import SURFACE_SAMPLES, PreparedCell
 from datagen.contexts import ContextGeometry
 from plan.certification import CertificationConfig, certify
-from plan.contact_graph import build_graph, score_nodes
+from plan.contact_graph import PLACEMENTS, build_graph, placements_clear, sample_in_triangles, score_nodes
 from plan.fingertip_world import FingertipConfig, FingertipWorld
 from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
-from plan.rollout import MODE_NAMES, PathSimulator
+from plan.rollout import BLOCKED_OVERLAP_M, MODE_NAMES, PathSimulator
 from pregrasp.errors import SimulationError
 from pregrasp.feasibility.wrench_config import WrenchConfig
 from pregrasp.geometry.point_cloud import surface_points
@@ -150,13 +150,25 @@ def hand_motion(scene, chosen: PathOutcome | None, pc: dict, tip_radius_m: float
                              tip_radius_m=tip_radius_m, cfg=cfg, **grasp)
 
 
-def scene_graph(scene, sf, top_percent: float, seed: int):
+def graph_tip_radius(pc: dict) -> float | None:
+    """The fingertip radius (m) :func:`scene_graph` checks placements with, or None when
+    ``plan.graph_clear_placements`` is off."""
+    return FingertipConfig.from_dict(pc.get("fingertip")).radius_m if pc.get("graph_clear_placements", False) else None
+
+
+def scene_graph(scene, sf, top_percent: float, seed: int, tip_radius_m: float | None = None):
     """(triangles (F, 3, 3) object frame, :class:`~plan.contact_graph.ContactGraph`) of the scene
-    at its initial pose (Algorithm 1: every node scored in context and without)."""
+    at its initial pose (Algorithm 1: every node scored in context and without). With
+    ``tip_radius_m``, in-context queries whose fingertip would start inside an obstacle score 0
+    (the rollout would not place it there)."""
     tri = scene.obj.graph_vertices[scene.obj.graph_faces]
     cloud_c = sf.cloud(scene.obj.points, scene.object_pose, scene.box_poses, scene.box_half_extents)
     cloud_n = sf.cloud(scene.obj.points, None)
-    s_c, s_n = score_nodes(sf, tri, cloud_c, cloud_n, seed, scene.object_pose)
+    clear = None
+    if tip_radius_m is not None:
+        pts, _ = sample_in_triangles(tri, PLACEMENTS, np.random.default_rng(seed))  # node_queries' placements
+        clear = placements_clear(tri, pts, scene.object_pose, scene.boxes, tip_radius_m, BLOCKED_OVERLAP_M)
+    s_c, s_n = score_nodes(sf, tri, cloud_c, cloud_n, seed, scene.object_pose, clear)
     return tri, build_graph(tri, s_c, s_n, top_percent)
 
 
@@ -194,10 +206,10 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     sf = scene_score(scene, models, params, seed)
-    tri, g = scene_graph(scene, sf, float(pc["top_percent"]), seed)
+    tip_cfg = FingertipConfig.from_dict(pc.get("fingertip"))
+    tri, g = scene_graph(scene, sf, float(pc["top_percent"]), seed, graph_tip_radius(pc))
     paths = best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]), bool(pc.get("distinct_ends", False)))
     t_graph = time.perf_counter() - t0
-    tip_cfg = FingertipConfig.from_dict(pc.get("fingertip"))
     world = FingertipWorld(scene, tip_cfg)
 
     def path_sim(w, pairs):

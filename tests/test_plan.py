@@ -433,3 +433,24 @@ def test_a_finger_whose_placement_lies_inside_an_obstacle_stays_detached(world):
     assert np.all(r.stage_contacts[0, 0] == INVALID_TOKEN)
     free = _sim(scene, w, [[a, a]]).run(c, record=True)
     assert free.blocked == 0 and free.record["active"].all()
+
+
+def test_graph_queries_with_a_fingertip_inside_an_obstacle_are_blocked(world):
+    """Placements on the container's bottom face (on the table) are blocked, the top's are clear;
+    a query is clear only when each finger it gives is."""
+    from plan.contact_graph import PLACEMENTS, placements_clear, query_clear, sample_in_triangles
+    from plan.rollout import BLOCKED_OVERLAP_M
+
+    scene, _ = world
+    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n_w = (n / np.linalg.norm(n, axis=1, keepdims=True)) @ scene.object_pose[:3, :3].T
+    pts, _ = sample_in_triangles(tri, PLACEMENTS, np.random.default_rng(0))
+    clear = placements_clear(tri, pts, scene.object_pose, scene.boxes, 0.01, BLOCKED_OVERLAP_M)
+    assert not clear[n_w[:, 2] < -0.9].any() and clear[n_w[:, 2] > 0.9].all()
+    assert placements_clear(tri, pts, scene.object_pose, [], 0.01, BLOCKED_OVERLAP_M).all()
+    q = query_clear(clear)
+    bottom, top = int(np.flatnonzero(n_w[:, 2] < -0.9)[0]), int(np.flatnonzero(n_w[:, 2] > 0.9)[0])
+    assert q.shape == (len(tri), len(tri), 3 * PLACEMENTS)
+    assert not q[bottom, top, :PLACEMENTS].any() and q[bottom, top, PLACEMENTS:2 * PLACEMENTS].all()
+    assert not q[bottom, top, 2 * PLACEMENTS:].any() and q[top, top].all()
