@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pregrasp.geometry.environment_distance import box_arrays, box_distance
 from train.cvae import INVALID_TOKEN
 
 PLACEMENTS = 5
@@ -48,11 +49,21 @@ class ContactGraph:
         return int(sum(len(a) for a in self.adjacency) + len(self.nodes)) // 2
 
 
+def triangle_normals(tri: np.ndarray) -> np.ndarray:
+    """(F, 3) unit normals of triangles (F, 3, 3), by their winding."""
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
 def node_queries(tri: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Conditions (F, F, 15, 6) of every ordered triangle pair: 5 placements x (thumb only,
     index only, both), absent fingers as the invalid token."""
-    F = len(tri)
-    pts, _ = sample_in_triangles(tri, PLACEMENTS, rng)  # (F, 5, 3)
+    return queries_at(sample_in_triangles(tri, PLACEMENTS, rng)[0])
+
+
+def queries_at(pts: np.ndarray) -> np.ndarray:
+    """:func:`node_queries` for given placements ``pts`` (F, 5, 3) per triangle."""
+    F = len(pts)
     thumb = np.broadcast_to(pts[:, None], (F, F, PLACEMENTS, 3))
     index = np.broadcast_to(pts[None, :], (F, F, PLACEMENTS, 3))
     tok = np.full((F, F, PLACEMENTS, 3), INVALID_TOKEN)
@@ -82,12 +93,8 @@ def placements_clear(tri: np.ndarray, pts: np.ndarray, pose: np.ndarray, boxes, 
     """(F, n) bool: a fingertip sphere put on each placement ``pts`` (F, n, 3) object frame, off
     along its triangle's normal by ``radius_m``, stays within ``tolerance_m`` of every box at
     ``pose`` (the rollout's rule, :data:`plan.rollout.BLOCKED_OVERLAP_M`)."""
-    from plan.fingertip_world import sphere_box_overlap
-
-    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-    c = (pts + radius_m * nrm[:, None]).reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
-    return (sphere_box_overlap(c, radius_m, boxes) <= tolerance_m).reshape(pts.shape[:2])
+    c = (pts + radius_m * triangle_normals(tri)[:, None]).reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
+    return (radius_m - box_distance(c, *box_arrays(boxes)) <= tolerance_m).reshape(pts.shape[:2])
 
 
 def query_clear(clear: np.ndarray) -> np.ndarray:
@@ -100,13 +107,14 @@ def query_clear(clear: np.ndarray) -> np.ndarray:
 
 
 def score_nodes(score_fn, tri: np.ndarray, cloud_c: np.ndarray, cloud_n: np.ndarray, seed: int,
-                pose: np.ndarray | None = None, clear: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                pose: np.ndarray | None = None, clear_of=None) -> tuple[np.ndarray, np.ndarray]:
     """(s_c, s_n), each (F, F): mean score of each node's 15 queries with and without context;
-    ``pose`` (4, 4) the object's pose in the context (for the prior's exposed surface); ``clear``
-    (F, 5) from :func:`placements_clear` on the placements of ``seed``: in context, a query with
-    a finger on a blocked placement scores 0."""
+    ``pose`` (4, 4) the object's pose in the context (for the prior's exposed surface);
+    ``clear_of`` maps the placements (F, 5, 3) to (F, 5) bool (:func:`placements_clear`): in
+    context, a query with a finger on a blocked placement scores 0."""
     F = len(tri)
-    q = node_queries(tri, np.random.default_rng(seed)).reshape(-1, 6)
+    pts = sample_in_triangles(tri, PLACEMENTS, np.random.default_rng(seed))[0]
+    q = queries_at(pts).reshape(-1, 6)
     feat = score_fn.features(np.stack([cloud_c, cloud_n]))
     raw_c = score_fn.scores(feat[0], q, with_prior=False)
     raw_n = score_fn.scores(feat[1], q, with_prior=False)
@@ -114,8 +122,8 @@ def score_nodes(score_fn, tri: np.ndarray, cloud_c: np.ndarray, cloud_n: np.ndar
     live_c, live_n = raw_c > 0, raw_n > 0
     w_c[live_c] = score_fn.prior_of(q[live_c], pose)
     w_n[live_n] = score_fn.prior_of(q[live_n])
-    if clear is not None:
-        raw_c = raw_c * query_clear(clear).reshape(-1)
+    if clear_of is not None:
+        raw_c = raw_c * query_clear(clear_of(pts)).reshape(-1)
     s_c = (raw_c * w_c).reshape(F, F, -1).mean(-1)
     s_n = (raw_n * w_n).reshape(F, F, -1).mean(-1)
     return s_c, s_n

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from pregrasp.config_dict import config_from_dict
+from pregrasp.geometry.environment_distance import box_arrays, box_distance
 from pregrasp.sim.physics_config import PhysicsConfig
 from pregrasp.sim.scene_builder import build_scene
 
@@ -42,18 +43,6 @@ class FingertipConfig:
     @classmethod
     def from_dict(cls, d: dict | None) -> "FingertipConfig":
         return config_from_dict(cls, d, "plan.fingertip")
-
-
-def sphere_box_overlap(centres_w: np.ndarray, radius_m: float, boxes) -> np.ndarray:
-    """(n,) how deep (m) spheres of ``radius_m`` at ``centres_w`` (n, 3) world reach into the
-    deepest of ``boxes`` (<= 0: clear of all; -inf without boxes)."""
-    c = np.asarray(centres_w, float)
-    deepest = np.full(len(c), -np.inf)
-    for b in boxes:
-        q = np.abs((c - b.pose[:3, 3]) @ b.pose[:3, :3]) - b.half_extents_m
-        sd = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
-        deepest = np.maximum(deepest, radius_m - sd)
-    return deepest
 
 
 def _pose(p) -> np.ndarray:
@@ -98,7 +87,7 @@ class FingertipWorld:
     def environment_overlap(self, i: int) -> float:
         """How deep (m) fingertip ``i``'s sphere reaches into the scene's deepest box (<= 0: clear)."""
         c = np.asarray(self.bodies[i].entity_pose.p, float)[None]
-        return float(sphere_box_overlap(c, self.tip.radius_m, self.scene_def.boxes)[0])
+        return float(self.tip.radius_m - box_distance(c, *box_arrays(self.scene_def.boxes))[0])
 
     def place(self, i: int, point_w: np.ndarray, normal_w: np.ndarray) -> None:
         """Put fingertip ``i`` on the surface point, at rest, touching from outside.

@@ -19,7 +19,7 @@ import numpy as np
 from datagen.cell import SURFACE_SAMPLES, PreparedCell
 from datagen.contexts import ContextGeometry
 from plan.certification import CertificationConfig, certify
-from plan.contact_graph import PLACEMENTS, build_graph, placements_clear, sample_in_triangles, score_nodes
+from plan.contact_graph import build_graph, placements_clear, score_nodes
 from plan.fingertip_world import FingertipConfig, FingertipWorld
 from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
@@ -164,11 +164,9 @@ def scene_graph(scene, sf, top_percent: float, seed: int, tip_radius_m: float | 
     tri = scene.obj.graph_vertices[scene.obj.graph_faces]
     cloud_c = sf.cloud(scene.obj.points, scene.object_pose, scene.box_poses, scene.box_half_extents)
     cloud_n = sf.cloud(scene.obj.points, None)
-    clear = None
-    if tip_radius_m is not None:
-        pts, _ = sample_in_triangles(tri, PLACEMENTS, np.random.default_rng(seed))  # node_queries' placements
-        clear = placements_clear(tri, pts, scene.object_pose, scene.boxes, tip_radius_m, BLOCKED_OVERLAP_M)
-    s_c, s_n = score_nodes(sf, tri, cloud_c, cloud_n, seed, scene.object_pose, clear)
+    clear_of = None if tip_radius_m is None else (
+        lambda pts: placements_clear(tri, pts, scene.object_pose, scene.boxes, tip_radius_m, BLOCKED_OVERLAP_M))
+    s_c, s_n = score_nodes(sf, tri, cloud_c, cloud_n, seed, scene.object_pose, clear_of)
     return tri, build_graph(tri, s_c, s_n, top_percent)
 
 
@@ -221,9 +219,17 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
                         graph_stats={"triangles": len(tri), "nodes_all": len(tri) ** 2, "nodes_kept": len(g.nodes),
                                      "nodes_vc": int(g.in_vc.sum()), "edges": g.n_edges, "paths_ranked": len(paths)})
     t_mppi = t_complete = 0.0
+
+    def report(k: int, out: PathOutcome) -> PathOutcome:
+        result.outcomes.append(out)
+        if progress:
+            progress(k, out)
+        return out
+
     for k, (score, path) in enumerate(paths):
         tp = time.perf_counter()
         pairs = g.nodes[list(path)]
+        ident = {"path": tuple(int(v) for v in path), "nodes": pairs, "path_score": float(score)}
         sim = path_sim(world, pairs)
         best, cost, _ = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng)
         # recorded in a freshly built world: PhysX keeps caches that pack/unpack does not restore
@@ -235,33 +241,23 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
             roll = path_sim(FingertipWorld(scene, tip_cfg), pairs).run(best, record=True)
         except SimulationError as exc:  # this path failed; the next one may not
             t_mppi += time.perf_counter() - tp
-            out = PathOutcome(path=tuple(int(v) for v in path), nodes=pairs, path_score=float(score), cost=cost,
-                              r_suc=0.0, final_mode=None, wall_s=time.perf_counter() - tp, exploded=str(exc))
-            result.outcomes.append(out)
-            if progress:
-                progress(k, out)
+            report(k, PathOutcome(**ident, cost=cost, r_suc=0.0, final_mode=None, wall_s=time.perf_counter() - tp,
+                                  exploded=str(exc)))
             continue
         t1 = time.perf_counter()
         t_mppi += t1 - tp
         why = physical_failure(roll.record, scene, ccfg) if pc.get("require_physical", False) else None
         if why is not None:  # not a pregrasp the simulation vouches for: the next path may be
-            out = PathOutcome(path=tuple(int(v) for v in path), nodes=pairs, path_score=float(score), cost=cost,
-                              r_suc=0.0, final_mode=None, controls=best, rollout=roll,
-                              wall_s=time.perf_counter() - tp, rejected=why)
-            result.outcomes.append(out)
-            if progress:
-                progress(k, out)
+            report(k, PathOutcome(**ident, cost=cost, r_suc=0.0, final_mode=None, controls=best, rollout=roll,
+                                  wall_s=time.perf_counter() - tp, rejected=why))
             continue
         mode, tips, feas, q = complete_in_scene(scene, models, roll, int(pc["completions"]), seed + k, params,
                                                 int(pc["check_restarts"]))
         t_complete += time.perf_counter() - t1
-        out = PathOutcome(path=tuple(int(v) for v in path), nodes=pairs, path_score=float(score), cost=cost,
-                          r_suc=float(feas.mean()), final_mode=mode, controls=best, rollout=roll, completions=tips,
-                          feasible=feas, hand_q=q, wall_s=time.perf_counter() - tp,
-                          contacts=None if mode is None else contact_mask(models.cvae[mode]))
-        result.outcomes.append(out)
-        if progress:
-            progress(k, out)
+        out = report(k, PathOutcome(**ident, cost=cost, r_suc=float(feas.mean()), final_mode=mode, controls=best,
+                                    rollout=roll, completions=tips, feasible=feas, hand_q=q,
+                                    wall_s=time.perf_counter() - tp,
+                                    contacts=None if mode is None else contact_mask(models.cvae[mode])))
         if out.r_suc > 0 and not result.success:
             result.success, result.r_suc, result.n_path = True, out.r_suc, k + 1
             if not pc.get("diversity", False):

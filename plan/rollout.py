@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from plan.contact_graph import triangle_normals
 from plan.fingertip_world import contact_summary
 from train.cvae import INVALID_TOKEN
 
@@ -113,10 +114,7 @@ class PathSimulator:
         self.settle_steps = int(settle_steps)
         obj = world.scene_def.obj
         self.pts, self.tree = obj.points, cKDTree(obj.points)
-        e1 = triangles[:, 1] - triangles[:, 0]
-        e2 = triangles[:, 2] - triangles[:, 0]
-        nrm = np.cross(e1, e2)
-        self.tri_normals = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+        self.tri_normals = triangle_normals(triangles)
 
     def _project(self, tip_w: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, float]:
         """Object-frame contact under a fingertip centre, and the gap (m) between pad and surface."""
