@@ -34,7 +34,9 @@ datagen:
   perturb_radius_m: 0.015
   ik:
     restarts: 16
-    iterations: 120
+    iterations: 120       # damped least-squares iterations, at most
+    stage_iterations: 20  # a row is checked every this many iterations and retired once it passes
+    hopeless_after: 40    # then rows > 2 tip tolerances off, or in collision with obstacles/itself, are dropped
     tip_tolerance_m: 0.005
     pad_angle_deg: 60.0
     penetration_tolerance_m: 0.002

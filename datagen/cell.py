@@ -11,7 +11,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from datagen.contexts import make_context
-from pregrasp.feasibility.hand_ik import solve_ik
+from pregrasp.feasibility.hand_ik import solve_ik_staged, within_tolerance
 from pregrasp.feasibility.ik_config import IKConfig
 from pregrasp.feasibility.kinematic_check import SceneGeometry, check_grasp
 from pregrasp.feasibility.wrench_batched import wrench_closure_batched
@@ -38,6 +38,9 @@ CONTACT_CLEARANCE_M = 0.008
 """A fingertip pad cannot press on a surface point this close to an obstacle (a face lying on the
 table, or flush against a wall): such samples are never chosen as contacts."""
 
+
+HOPELESS = ("tip_error", "environment", "self_collision", "joint_limits")
+"""Check failures that further IK iterations did not repair (see ``IKConfig.hopeless_after``)."""
 
 CONTACT_RULES = ("distance", "pad")
 """How a surface sample is judged clear of obstacles (:func:`pad_clear_of_boxes`)."""
@@ -125,14 +128,34 @@ class PreparedCell:
             return []
         tw = self.to_world(c[keep])
         inward = -self.to_world(n[keep], vec=True)
-        q, err, ang = solve_ik(self.hand, tw, inward, q0[keep], self.ikcfg)
-        out = []
-        for j, k in enumerate(keep):
-            why = check_grasp(self.hand, q[j], err[j], ang[j], self.scene, self.ikcfg)
-            if why is None:
-                out.append((idx[k], q[j], float(w.residual[k]), float(w.margin[k]), float(err[j].max())))
-            else:
-                self.stats[why] += 1
-        return out
+        found: dict[int, tuple] = {}
+        cfg = self.ikcfg
+
+        def decide(rows, q, err, ang, done_its, final):
+            # a settled row (IKConfig.settled_tip_m) gets the full check and is done once it passes; one that
+            # fails keeps iterating (aligning the pads often clears a penetration) unless it is
+            # beyond hope; every row left is judged, tip error and all, after the last stage
+            near = np.ones(len(rows), bool) if final else within_tolerance(err, ang, cfg, cfg.settled_tip_m,
+                                                                       cfg.settled_pad_angle_deg)
+            late = done_its >= cfg.hopeless_after
+            done = np.zeros(len(rows), bool)
+            for i in range(len(rows)):
+                if near[i]:
+                    why = check_grasp(self.hand, q[i], err[i], ang[i], self.scene, cfg)
+                elif late and err[i].max() > cfg.hopeless_tip_factor * cfg.tip_tolerance_m:
+                    why = "tip_error"
+                else:
+                    continue
+                j, k = rows[i], keep[rows[i]]
+                if why is None:
+                    found[j] = (idx[k], q[i], float(w.residual[k]), float(w.margin[k]), float(err[i].max()))
+                    done[i] = True
+                elif final or (late and why in HOPELESS):
+                    self.stats[why] += 1
+                    done[i] = True
+            return done
+
+        solve_ik_staged(self.hand, tw, inward, q0[keep], cfg, decide)
+        return [found[j] for j in sorted(found)]
 
 

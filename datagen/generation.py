@@ -61,6 +61,10 @@ def perturb(cell: PreparedCell, parents: np.ndarray, radius: float, max_fingers:
     return out
 
 
+WALK_BATCH_MIN, WALK_BATCH_MAX = 32, 128
+"""Candidates certified together per walk step (measured IK cost per row: 2.1 ms at 32, 1.4 ms
+at 128 and 1.5 ms at 512; a bigger step also draws its parents from an older pool)."""
+
 TRANSFER_MAX = 64
 """Grasps of the source cell tried as seeds of another context (evenly spread over its dataset)."""
 
@@ -128,8 +132,11 @@ def generate_cell(object_id: str, context_id: str, scale, n_target: int, max_att
     accepted = list(seeds)
     seen = {tuple(s[0]) for s in seeds}
     radius = float(dg.get("perturb_radius_m", 0.015))
-    batch = 32
     while pool and len(accepted) < n_target and attempts < max_attempts:
+        # as many candidates as the acceptance so far says the rest of the target needs, within
+        # [WALK_BATCH_MIN, WALK_BATCH_MAX]: the IK costs less per row in bigger batches
+        rate = (len(accepted) - len(seeds) + 1) / (attempts + 10)
+        batch = int(np.clip(1.2 * (n_target - len(accepted)) / rate, WALK_BATCH_MIN, WALK_BATCH_MAX))
         pick = cell.rng.integers(len(pool), size=batch)
         parents = np.stack([pool[i][0] for i in pick])
         q0 = np.stack([pool[i][1] for i in pick])

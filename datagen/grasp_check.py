@@ -23,8 +23,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datagen.cell import MIN_CONTACT_SPACING_M, PreparedCell
-from pregrasp.feasibility.hand_ik import PALM_GRASP_POINT, initial_guesses, palm_pose_to_wrist_q, solve_ik
+from datagen.cell import HOPELESS, MIN_CONTACT_SPACING_M, PreparedCell
+from pregrasp.feasibility.hand_ik import (
+    PALM_GRASP_POINT,
+    initial_guesses,
+    palm_pose_to_wrist_q,
+    solve_ik_staged,
+    within_tolerance,
+)
 from pregrasp.feasibility.kinematic_check import check_grasp
 from pregrasp.feasibility.wrench_batched import wrench_closure_batched
 
@@ -166,17 +172,47 @@ def check_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.ndar
         q0 = np.concatenate([ik_starts(cell, c[k], tw[j], nw[j], active[k], restarts, rng, library,
                                        None if q_init is None else q_init[k]) for j, k in enumerate(todo)])
         rep = np.repeat(np.arange(len(todo)), restarts)
-        q, err, ang = solve_ik(cell.hand, tw[rep], -nw[rep], q0, cell.ikcfg, active=active[todo][rep])
+        cfg = cell.ikcfg
+        checked = np.zeros(len(todo), int)  # collision checks spent per grasp (at most ``candidates``)
+        first = [None] * len(todo)  # the first failed criterion, the most telling one
+        decided = np.zeros(len(todo), bool)
+
+        def judge(q, err, ang, j, count: bool) -> str | None:
+            why = check_grasp(cell.hand, q, err, ang, cell.scene, cfg)
+            checked[j] += count
+            if why is None:
+                q_out[todo[j]] = q
+                decided[j] = True
+            elif first[j] is None:
+                first[j] = why
+            return why
+
+        def decide(rows, q, err, ang, done_its, final):
+            # as in PreparedCell.certify: a settled restart is checked (outside the ``candidates``
+            # budget) and its grasp is done once one passes; restarts beyond hope retire; after
+            # the last stage the closest remaining restarts are checked, ``candidates`` at most
+            if final:
+                for i in np.argsort(err.max(1), kind="stable"):
+                    j = rep[rows[i]]
+                    if not decided[j] and checked[j] < candidates:
+                        judge(q[i], err[i], ang[i], j, count=True)
+                return np.ones(len(rows), bool)
+            settled = within_tolerance(err, ang, cfg, cfg.settled_tip_m, cfg.settled_pad_angle_deg)
+            late = done_its >= cfg.hopeless_after
+            done = np.zeros(len(rows), bool)
+            for i in range(len(rows)):
+                j = rep[rows[i]]
+                if decided[j]:
+                    continue
+                if settled[i]:
+                    done[i] = late and judge(q[i], err[i], ang[i], j, count=False) in HOPELESS
+                elif late and err[i].max() > cfg.hopeless_tip_factor * cfg.tip_tolerance_m:
+                    done[i] = True
+                    first[j] = first[j] or "tip_error"
+            return done | decided[rep[rows]]
+
+        solve_ik_staged(cell.hand, tw[rep], -nw[rep], q0, cfg, decide, active=active[todo][rep])
         for j, k in enumerate(todo):
-            first = None  # the reason of the closest restart, the most telling one
-            rows = np.arange(j * restarts, (j + 1) * restarts)
-            rows = rows[np.argsort(err[rows].max(1))]
-            for r in rows[:candidates]:  # the closest restarts get the (costlier) collision checks
-                why = check_grasp(cell.hand, q[r], err[r], ang[r], cell.scene, cell.ikcfg)
-                if why is None:
-                    q_out[k] = q[r]
-                    break
-                first = first or why
-            reason[k] = "" if why is None else first
+            reason[k] = "" if decided[j] else (first[j] or "tip_error")
     feasible = reason == ""
     return CheckResult(feasible=feasible, reason=reason.astype(str), contact_idx=idx, hand_q=q_out)

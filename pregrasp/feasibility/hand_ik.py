@@ -149,3 +149,54 @@ def solve_ik(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarray, cfg:
     if active is not None:
         err, ang = np.where(active, err, 0.0), np.where(active, ang, 0.0)
     return q, err, ang
+
+
+def within_tolerance(err: np.ndarray, ang: np.ndarray, cfg: IKConfig, tip_m: float | None = None,
+                     angle_deg: float | None = None) -> np.ndarray:
+    """(N,) rows whose every fingertip is within ``tip_m`` (default ``cfg.tip_tolerance_m``) of
+    its target with the pad within ``angle_deg`` (default ``cfg.pad_angle_deg``) of the inward
+    normal (errors (N, 5) m, angles (N, 5) deg)."""
+    tol = cfg.tip_tolerance_m if tip_m is None else tip_m
+    amax = cfg.pad_angle_deg if angle_deg is None else angle_deg
+    return (err.max(axis=1) <= tol) & (ang.max(axis=1) <= amax)
+
+
+def solve_ik_staged(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarray, cfg: IKConfig,
+                    on_stage, active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`solve_ik` in stages of ``cfg.stage_iterations`` that lets the caller retire rows early.
+
+    After each stage ``on_stage(rows, q, err, ang, done_its, final)`` sees the rows still open
+    (indices (M,) into the batch, their q (M, nq), tip errors and pad angles (M, 5)) after
+    ``done_its`` iterations and returns an (M,) bool mask of the rows it is done with (typically:
+    those that passed the check, those beyond hope, and every restart of a grasp already
+    certified); on the last stage (``final``) every row closes. Rows keep iterating from where
+    they stopped, so a row open to the end follows exactly the iterations of :func:`solve_ik`.
+
+    Why: most rows of a batch are beyond hope early (a tip centimetres off, a link in the table)
+    and a reachable grasp has often settled well before the last iteration. Measured on the seed
+    search and the walk of two cells (about 2,000 rows checked after every 20 iterations): no row
+    more than 10 mm off, or touching an obstacle or itself, after 40 iterations passed later, and
+    checking every 20 iterations certified more grasps (180 against 157) than checking once at
+    the end. Same shapes and frames as :func:`solve_ik`; returns the final q, errors and angles.
+    """
+    q = np.clip(np.asarray(q0, float).copy(), hand.meta.lower_np, hand.meta.upper_np)
+    N = len(q)
+    err, ang = np.zeros((N, 5)), np.zeros((N, 5))
+    act_all = None if active is None else np.asarray(active)
+    total = cfg.iterations
+    stage = cfg.stage_iterations if cfg.stage_iterations > 0 else total
+    open_rows = np.arange(N)
+    done_its = 0
+    while len(open_rows):
+        its = min(stage, total - done_its)
+        final = done_its + its >= total
+        sub = IKConfig(**{**cfg.__dict__, "iterations": its})
+        qs, es, as_ = solve_ik(hand, targets[open_rows], inward[open_rows], q[open_rows], sub,
+                               active=None if act_all is None else act_all[open_rows])
+        q[open_rows], err[open_rows], ang[open_rows] = qs, es, as_
+        done_its += its
+        close = np.asarray(on_stage(open_rows, qs, es, as_, done_its, final), bool)
+        if final:
+            close[:] = True
+        open_rows = open_rows[~close]
+    return q, err, ang

@@ -25,6 +25,21 @@ class IKConfig:
     """Weight of the pad-direction residual (metres of position error per unit of direction)."""
     max_step_rad: float = 0.25
     """Largest change of any joint in one iteration (rad, or m for the wrist translation)."""
+    stage_iterations: int = 20
+    """Certification checks a row after every this many iterations and retires it once decided
+    (:func:`~pregrasp.feasibility.hand_ik.solve_ik_staged`); 0: only after all ``iterations``."""
+    settled_tip_m: float = 0.001
+    settled_pad_angle_deg: float = 10.0
+    """Before the last stage a row is checked only once it has settled: every fingertip this
+    close to its contact and every pad this close to the inward normal. Accepting at the check's
+    own tolerances (5 mm, 60 degrees) after 20 iterations certified grasps with pads tilted by up
+    to 26 degrees, and none of 6 such grasps of the foam brick held in the grasp-and-lift test
+    (5 of 6 after the full 120 iterations, pads within 10 degrees)."""
+    hopeless_after: int = 40
+    """From this many iterations on, a row still farther than ``hopeless_tip_factor`` times the
+    tip tolerance from a contact, or touching an obstacle or itself, is given up: measured on the
+    seed search and the walk of two cells (2,000 rows), none of those rows passed later."""
+    hopeless_tip_factor: float = 2.0
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "IKConfig":

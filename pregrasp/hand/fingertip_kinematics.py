@@ -71,18 +71,37 @@ class FingertipKinematics:
                 j = self.joints[j].parent
             self.tip_chain.append(chain[::-1])
 
-    def joint_frames(self, q: np.ndarray) -> np.ndarray:
-        """(B, nj, 4, 4) world <- joint frames (after the joint's own motion)."""
+        # Levels of the tree (joints at the same depth), so that one array operation composes
+        # the five fingers' joints at a depth together: 11 steps instead of 28 for the hand.
+        depth = []
+        for jt in self.joints:
+            depth.append(0 if jt.parent < 0 else depth[jt.parent] + 1)
+        self._levels = []
+        for d in range(max(depth) + 1):
+            js = np.flatnonzero(np.asarray(depth) == d)
+            ps = np.asarray([self._parents[j] for j in js])
+            # a single joint (the floating wrist's chain) is indexed by a slice: no copies
+            self._levels.append((slice(js[0], js[0] + 1) if len(js) == 1 else js,
+                                 None if d == 0 else (slice(ps[0], ps[0] + 1) if len(ps) == 1 else ps)))
+        self._chain_split = [(np.asarray([j for j in ch if not self._prismatic[j]]),
+                              np.asarray([j for j in ch if self._prismatic[j]], dtype=int)) for ch in self.tip_chain]
+        self._tip_R = self.tip_placement[:, :3, :3]
+        self._tip_t = self.tip_placement[:, :3, 3]
+
+    def _frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World <- joint frames (after the joint's own motion), joint-major so that each joint's
+        batch is one contiguous block: rotations (nj, B, 3, 3) and origins (nj, B, 3)."""
         q = np.atleast_2d(np.asarray(q, float))
         B = q.shape[0]
+        nj = len(self.joints)
         axes = self._axis_table  # (nj, 3)
         prism = self._prismatic
-        PR, Pt = self._placement_R, self._placement_t
         # every joint's local motion at once (Rodrigues for all; prismatic joints get identity)
-        ang = np.where(prism, 0.0, q)
-        x, y, z = axes[:, 0], axes[:, 1], axes[:, 2]
-        c, s_, C = np.cos(ang), np.sin(ang), 1.0 - np.cos(ang)
-        Rq = np.empty((B, len(axes), 3, 3))
+        ang = np.where(prism[:, None], 0.0, q.T)  # (nj, B)
+        x, y, z = (axes[:, i, None] for i in range(3))
+        c, s_ = np.cos(ang), np.sin(ang)
+        C = 1.0 - c
+        Rq = np.empty((nj, B, 3, 3))
         Rq[..., 0, 0] = c + x * x * C
         Rq[..., 0, 1] = x * y * C - z * s_
         Rq[..., 0, 2] = x * z * C + y * s_
@@ -92,29 +111,38 @@ class FingertipKinematics:
         Rq[..., 2, 0] = z * x * C - y * s_
         Rq[..., 2, 1] = z * y * C + x * s_
         Rq[..., 2, 2] = c + z * z * C
-        MR = PR @ Rq  # (B, nj, 3, 3) parent <- joint rotation
-        Mt = Pt + np.einsum("jik,bjk->bji", PR, np.where(prism[:, None], q[..., None] * axes, 0.0))
-        out = np.zeros((B, len(axes), 4, 4))
-        out[..., 3, 3] = 1.0
-        for i, parent in enumerate(self._parents):
-            if parent < 0:
-                out[:, i, :3, :3] = MR[:, i]
-                out[:, i, :3, 3] = Mt[:, i]
+        MR = self._placement_R[:, None] @ Rq  # (nj, B, 3, 3) parent <- joint rotation
+        slide = np.where(prism[:, None, None], q.T[..., None] * axes[:, None, :], 0.0)  # (nj, B, 3)
+        Mt = self._placement_t[:, None, :] + (self._placement_R[:, None] @ slide[..., None])[..., 0]
+        WR = np.empty_like(MR)
+        Wt = np.empty_like(Mt)
+        for js, ps in self._levels:
+            if ps is None:
+                WR[js], Wt[js] = MR[js], Mt[js]
             else:
-                WR = out[:, parent, :3, :3]
-                out[:, i, :3, :3] = WR @ MR[:, i]
-                out[:, i, :3, 3] = np.einsum("bij,bj->bi", WR, Mt[:, i]) + out[:, parent, :3, 3]
+                PRw = WR[ps]
+                WR[js] = PRw @ MR[js]
+                Wt[js] = (PRw @ Mt[js, ..., None])[..., 0] + Wt[ps]
+        return WR, Wt
+
+    def joint_frames(self, q: np.ndarray) -> np.ndarray:
+        """(B, nj, 4, 4) world <- joint frames (after the joint's own motion)."""
+        WR, Wt = self._frames(q)
+        out = np.zeros((WR.shape[1], WR.shape[0], 4, 4))
+        out[..., :3, :3] = np.swapaxes(WR, 0, 1)
+        out[..., :3, 3] = np.swapaxes(Wt, 0, 1)
+        out[..., 3, 3] = 1.0
         return out
+
+    def _tips(self, WR: np.ndarray, Wt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Fingertip positions (B, F, 3) and rotations (B, F, 3, 3) from joint-major frames."""
+        R = WR[self.tip_parent]  # (F, B, 3, 3)
+        p = (R @ self._tip_t[:, None, :, None])[..., 0] + Wt[self.tip_parent]
+        return np.swapaxes(p, 0, 1), np.swapaxes(R @ self._tip_R[:, None], 0, 1)
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Fingertip positions (B, F, 3) and rotations (B, F, 3, 3) in the world frame."""
-        J = self.joint_frames(q)
-        T = J[:, self.tip_parent] @ self.tip_placement
-        return T[..., :3, 3], T[..., :3, :3]
-
-    def _axes(self, J: np.ndarray) -> np.ndarray:
-        """(B, nj, 3) joint axes in the world frame."""
-        return np.einsum("bjik,jk->bji", J[:, :, :3, :3], self._axis_table)
+        return self._tips(*self._frames(q))
 
     def jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Positions (B, F, 3) and positional Jacobians (B, F, 3, nq), world frame."""
@@ -124,23 +152,18 @@ class FingertipKinematics:
     def full_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Positions (B, F, 3), rotations (B, F, 3, 3), positional Jacobians (B, F, 3, nq) and
         angular Jacobians (B, F, 3, nq) (world-frame angular velocity per joint velocity)."""
-        J = self.joint_frames(q)
-        T = J[:, self.tip_parent] @ self.tip_placement
-        p, R = T[..., :3, 3], T[..., :3, :3]
+        WR, o = self._frames(q)
+        p, R = self._tips(WR, o)
         B, F = p.shape[:2]
-        a = self._axes(J)  # (B, nj, 3)
-        o = J[:, :, :3, 3]
-        prism = self._prismatic
+        a = (WR @ self._axis_table[:, None, :, None])[..., 0]  # (nj, B, 3) joint axes, world frame
         jp = np.zeros((B, F, 3, self.nq))
         jw = np.zeros((B, F, 3, self.nq))
-        for f, chain in enumerate(self.tip_chain):
-            ch = np.asarray(chain)
-            rev = ch[~prism[ch]]
-            pri = ch[prism[ch]]
-            jpf, jwf = jp[:, f], jw[:, f]  # views (B, 3, nq); joint index == q index
-            jpf[..., pri] = a[:, pri].transpose(0, 2, 1)
-            jwf[..., rev] = a[:, rev].transpose(0, 2, 1)
-            jpf[..., rev] = cross3(a[:, rev], p[:, f, None] - o[:, rev]).transpose(0, 2, 1)
+        for f, (rev, pri) in enumerate(self._chain_split):  # joint index == q index
+            arev = a[rev]  # (k, B, 3)
+            jw[:, f, :, rev] = arev  # advanced index first: (k, B, 3) slots
+            jp[:, f, :, rev] = cross3(arev, p[None, :, f] - o[rev])
+            if len(pri):
+                jp[:, f, :, pri] = a[pri]
         return p, R, jp, jw
 
 
