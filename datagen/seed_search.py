@@ -209,32 +209,47 @@ def _distinct(a: np.ndarray, chosen: list[np.ndarray], min_angle_deg: float) -> 
     return all(np.degrees(np.arccos(np.clip(a @ b, -1, 1))) >= min_angle_deg for b in chosen)
 
 
+ROUNDS_PER_CALL = 4
+"""Seed rounds certified in one batch: the IK costs about 2.1 ms per row at a round's 30-60
+rows and 1.5 ms at four times that. The rounds are still judged one after another, so the seeds
+are those of a round-by-round search; a batch only wastes the rounds after the last one needed."""
+
+
 def find_seeds(cell: PreparedCell, n_seeds: int, max_rounds: int = 90, batch: int = 64,
                min_seed_angle_deg: float = 30.0, settle_rounds: int = 30) -> tuple[list, int]:
-    """Up to ``n_seeds`` distinct certified seeds; returns (accepted tuples, candidates tried).
+    """Up to ``n_seeds`` distinct certified seeds; returns (accepted tuples, candidates certified).
 
     Searches at most ``max_rounds`` rounds of ``batch`` candidates, and stops after
     ``settle_rounds`` once it has at least one seed (the walk then explores from it).
     """
     seeds, approaches, tried = [], [], 0
-    for r in range(max_rounds):
-        if seeds and r >= settle_rounds:
-            break
-        if r % 3 == 0:
-            idx, q0, a = _seed_candidates(cell, batch)
-        else:  # contact-first sampling certifies more often; it gets two rounds in three
-            idx, q0, a = _opposition_candidates(cell, batch // 8, restarts=8)
-        tried += len(idx)
-        if len(idx) == 0:
+    r = 0
+    while r < max_rounds and not (seeds and r >= settle_rounds):
+        rounds = []
+        for rr in range(r, min(r + ROUNDS_PER_CALL, max_rounds)):
+            if rr % 3 == 0:
+                rounds.append((rr, *_seed_candidates(cell, batch)))
+            else:  # contact-first sampling certifies more often; it gets two rounds in three
+                rounds.append((rr, *_opposition_candidates(cell, batch // 8, restarts=8)))
+        r += len(rounds)
+        rounds = [x for x in rounds if len(x[1])]
+        if not rounds:
             continue
-        for acc in cell.certify(idx, q0):
-            j = int(np.flatnonzero((idx == acc[0]).all(1))[0])
+        idx = np.concatenate([x[1] for x in rounds])
+        q0 = np.concatenate([x[2] for x in rounds])
+        a = np.concatenate([x[3] for x in rounds])
+        which = np.concatenate([np.full(len(x[1]), x[0]) for x in rounds])
+        tried += len(idx)
+        accepted = cell.certify(idx, q0)
+        rows = [int(np.flatnonzero((idx == acc[0]).all(1))[0]) for acc in accepted]
+        for acc, j in sorted(zip(accepted, rows), key=lambda t: t[1]):
+            rr = int(which[j])
+            if seeds and rr >= settle_rounds:
+                return seeds, tried
             if _distinct(a[j], approaches, min_seed_angle_deg):
-                cell.stats["seeds_hand_first" if r % 3 == 0 else "seeds_contact_first"] += 1
+                cell.stats["seeds_hand_first" if rr % 3 == 0 else "seeds_contact_first"] += 1
                 seeds.append(acc)
                 approaches.append(a[j])
                 if len(seeds) == n_seeds:
                     return seeds, tried
     return seeds, tried
-
-
