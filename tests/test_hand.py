@@ -128,6 +128,26 @@ def test_jacobians_match_finite_differences_and_pinocchio(hand):
         np.testing.assert_allclose(J[0, f], Jp, atol=1e-9)
 
 
+def test_pad_jacobian_matches_finite_differences_of_positions_and_pad_normals(hand):
+    """The IK's one-pass Jacobian: rows 0-14 are d tip / d q, rows 15-29 are w d z / d q (z the
+    pads' outward normals), checked column by column against central differences of forward()."""
+    q = hand.random_q(np.random.default_rng(6), 8)
+    w = 0.005
+    p, R, J = hand.kinematics.pad_jacobian(q, w)
+    p0, R0 = hand.kinematics.forward(q)
+    np.testing.assert_allclose(p, p0, atol=1e-12)
+    np.testing.assert_allclose(R, R0, atol=1e-12)
+    assert J.shape == (8, 30, 28)
+    eps = 1e-6
+    for k in range(28):
+        dq = np.zeros(28)
+        dq[k] = eps
+        (pp, Rp), (pm, Rm) = hand.kinematics.forward(q + dq), hand.kinematics.forward(q - dq)
+        np.testing.assert_allclose(J[:, :15, k], ((pp - pm) / (2 * eps)).reshape(8, 15), atol=1e-6)
+        dz = (Rp[..., :, 2] - Rm[..., :, 2]) / (2 * eps)
+        np.testing.assert_allclose(J[:, 15:, k], (w * dz).reshape(8, 15), atol=1e-8)
+
+
 def test_distance_to_boxes_sign(hand):
     from pregrasp.hand.hand_geometry import Box
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from pregrasp.feasibility.ik_config import IKConfig
-from pregrasp.hand.fingertip_kinematics import cross3
 
 PALM_GRASP_POINT = np.array([0.0, -0.05, 0.11])
 """Where a grasped object's centre tends to sit in the palm frame (m): in front of the palm
@@ -119,13 +118,10 @@ def solve_ik(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarray, cfg:
             break
         qa, ta, ia = q[act], targets[act], inward[act]
         N = len(act)
-        p, R, jp, jw = kin.full_jacobians(qa)
+        p, R, J = kin.pad_jacobian(qa, w)  # J (N, 30, nq): tip positions, then w x pad normals
         z = R[..., :, 2]  # (N, 5, 3) pad normals
         e_p = ta - p
         e_z = w * (ia - z)
-        # d z / d q_j = omega_j x z (omega_j: column j of the angular Jacobian)
-        dz = cross3(np.swapaxes(jw, -1, -2), z[..., None, :]).swapaxes(-1, -2)  # (N, 5, 3, nq)
-        J = np.concatenate([jp.reshape(N, 15, -1), (w * dz).reshape(N, 15, -1)], axis=1)
         r = np.concatenate([e_p.reshape(N, 15), e_z.reshape(N, 15)], axis=1)
         if wt is not None:
             m = np.concatenate([wt[act], wt[act]], axis=1)

@@ -87,6 +87,18 @@ class FingertipKinematics:
                               np.asarray([j for j in ch if self._prismatic[j]], dtype=int)) for ch in self.tip_chain]
         self._tip_R = self.tip_placement[:, :3, :3]
         self._tip_t = self.tip_placement[:, :3, 3]
+        # (finger, joint) pairs where the joint moves the tip, and where their entries go in the
+        # flattened (5 positions + 5 pad normals) x 3 by nq Jacobian of :meth:`pad_jacobian`
+        F, nq = len(self.tip_chain), self.nq
+        pairs = [(f, j) for f, ch in enumerate(self.tip_chain) for j in ch]
+        rev = np.array([(f, j) for f, j in pairs if not self._prismatic[j]])
+        pri = np.array([(f, j) for f, j in pairs if self._prismatic[j]]).reshape(-1, 2)
+        c3 = np.arange(3)
+        self._pj_rev = (rev[:, 0], rev[:, 1])
+        self._pj_pri = (pri[:, 0], pri[:, 1])
+        self._pj_rev_pos = ((3 * rev[:, 0, None] + c3) * nq + rev[:, 1, None]).ravel()
+        self._pj_rev_ori = ((3 * (F + rev[:, 0, None]) + c3) * nq + rev[:, 1, None]).ravel()
+        self._pj_pri_pos = ((3 * pri[:, 0, None] + c3) * nq + pri[:, 1, None]).ravel()
 
     def _frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World <- joint frames (after the joint's own motion), joint-major so that each joint's
@@ -134,11 +146,37 @@ class FingertipKinematics:
         out[..., 3, 3] = 1.0
         return out
 
-    def _tips(self, WR: np.ndarray, Wt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Fingertip positions (B, F, 3) and rotations (B, F, 3, 3) from joint-major frames."""
+    def _tips_fm(self, WR: np.ndarray, Wt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Fingertip positions (F, B, 3) and rotations (F, B, 3, 3), finger-major, from
+        joint-major frames."""
         R = WR[self.tip_parent]  # (F, B, 3, 3)
         p = (R @ self._tip_t[:, None, :, None])[..., 0] + Wt[self.tip_parent]
-        return np.swapaxes(p, 0, 1), np.swapaxes(R @ self._tip_R[:, None], 0, 1)
+        return p, R @ self._tip_R[:, None]
+
+    def _tips(self, WR: np.ndarray, Wt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Fingertip positions (B, F, 3) and rotations (B, F, 3, 3) from joint-major frames."""
+        p, R = self._tips_fm(WR, Wt)
+        return np.swapaxes(p, 0, 1), np.swapaxes(R, 0, 1)
+
+    def pad_jacobian(self, q: np.ndarray, weight: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the fingertip IK needs in one pass: positions (B, F, 3), rotations (B, F, 3, 3)
+        and the stacked Jacobian (B, 6F, nq) of the tip positions (rows 3f..3f+2, metres per
+        joint unit) over ``weight`` times the pads' outward normals z (rows 3(F+f)..; d z / d q_j
+        = omega_j x z), world frame. Equal to assembling it from :meth:`full_jacobians`; written
+        out because the IK spends a third of its time here and the (finger, joint) pairs that
+        are not zero are a fifth of the Jacobian."""
+        WR, o = self._frames(q)
+        p, R = self._tips_fm(WR, o)
+        B = q.shape[0] if np.ndim(q) == 2 else 1
+        a = (WR @ self._axis_table[:, None, :, None])[..., 0]  # (nj, B, 3) joint axes, world frame
+        fr, jr = self._pj_rev
+        ar = a[jr]  # (P, B, 3)
+        J = np.zeros((B, 6 * len(self.tip_parent) * self.nq))
+        J[:, self._pj_rev_pos] = np.swapaxes(cross3(ar, p[fr] - o[jr]), 0, 1).reshape(B, -1)
+        J[:, self._pj_rev_ori] = np.swapaxes(weight * cross3(ar, R[fr][..., :, 2]), 0, 1).reshape(B, -1)
+        if len(self._pj_pri[1]):
+            J[:, self._pj_pri_pos] = np.swapaxes(a[self._pj_pri[1]], 0, 1).reshape(B, -1)
+        return np.swapaxes(p, 0, 1), np.swapaxes(R, 0, 1), J.reshape(B, 6 * len(self.tip_parent), self.nq)
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Fingertip positions (B, F, 3) and rotations (B, F, 3, 3) in the world frame."""
