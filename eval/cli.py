@@ -131,7 +131,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                                       "eval.experiments)")
     q.add_argument("--params", default="params.yaml")
     q.add_argument("--profile", default=None, help="smoke | paper (default: params.yaml's profile)")
-    q.add_argument("--models", default="data/train", help="folder with cvae/, score/ and the label sets score/metrics.json names (labels/, labels_mined/)")
+    q.add_argument("--models", default="data/train",
+                   help="folder with cvae/, score/ and the label sets that score/metrics.json names "
+                        "(labels/, labels_mined/)")
     q.add_argument("--dataset", default="data/datagen")
     q.add_argument("--out", required=True, help="runs go to OUT/<experiment>/<cell>/seed<S>/")
     q.add_argument("--row", action="append", default=None, help="only the cells of this row (repeat or comma list)")

@@ -18,8 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from plan.planner import (Models, PathOutcome, PlanResult, complete_in_scene, graph_tip_radius, scene_graph,
-                          scene_score)
+from plan.planner import Models, PathOutcome, PlanResult, complete_in_scene, graph_tip_radius, scene_graph, scene_score
 from plan.run_output import metrics_of
 from pregrasp.io.atomic_write import write_bytes, write_json
 from train.completion import contact_mask

@@ -55,7 +55,8 @@ def _plan(args) -> int:
     def progress(k, o):
         print(f"  path {k + 1}/{params['plan']['budget_paths']}: score {o.path_score:.3f}, MPPI cost {o.cost:.3f}, "
               f"final mode {o.final_mode}, r_suc {o.r_suc:.2f} ({o.wall_s:.1f} s)"
-              + (f"; rejected: {o.rejected}" if o.rejected else "") + (f"; exploded: {o.exploded}" if o.exploded else ""),
+              + (f"; rejected: {o.rejected}" if o.rejected else "")
+              + (f"; exploded: {o.exploded}" if o.exploded else ""),
               flush=True)
 
     r = plan_scene(scene, models, params, int(args.seed), progress)

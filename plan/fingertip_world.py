@@ -4,8 +4,9 @@ pushed by f = -k (p - p_target) - c v, capped at ``force_cap_N``. Forces reach t
 through contacts, with the scene's friction; the object has its real mass and inertia.
 
 A finger placed on a contact is put clear of the object's collision parts (see
-:meth:`FingertipWorld.place`). A detached finger is parked far from the scene. Every rollout starts from a saved physics state
-(``pack``/``unpack``); with ``canonical`` packing, a replay is bit-identical.
+:meth:`FingertipWorld.place`). A detached finger is parked far from the scene. Every rollout starts
+from a saved physics state (``pack``/``unpack``); with ``canonical`` packing, a replay is
+bit-identical.
 """
 
 from __future__ import annotations

@@ -92,7 +92,8 @@ def physical_failure(record: dict, scene, cfg: CertificationConfig) -> str | Non
     c = certify(record, scene.obj.mass_kg, scene.obj.inertia, None, cfg)
     why = []
     if not c["penetration_ok"]:
-        why.append(f"penetration {1e3 * max(c['max_penetration_fingertip_object_m'], c['max_penetration_object_environment_m']):.1f} mm")
+        deepest = max(c["max_penetration_fingertip_object_m"], c["max_penetration_object_environment_m"])
+        why.append(f"penetration {1e3 * deepest:.1f} mm")
     if not c["no_telekinesis"]:
         why.append(f"energy gain {c['max_energy_gain_untouched_J']:.2g} J untouched")
     if not c["at_rest"]:

@@ -164,7 +164,8 @@ def label_cell(job: _Job) -> dict:
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
     rec = {"cell_key": c.key, "object_id": c.object_id, "context_id": c.context_id, "scale": list(c.scale),
-           "seed": c.seed, "params_hash": job.phash, "n_labels": n, "mean_label": round(float(labels.mean()), 6) if n else 0.0,
+           "seed": c.seed, "params_hash": job.phash, "n_labels": n,
+           "mean_label": round(float(labels.mean()), 6) if n else 0.0,
            "npz_sha256": file_sha256(npz)}
     write_json(shards / f"{c.key}.json", rec)
     write_json(shards / f"{c.key}.timing.json", {"wall_s": round(time.perf_counter() - t0, 3),
