@@ -219,3 +219,31 @@ def test_info_json_interface(hand):
     assert len(info["objects"]) >= 16
     for oid, o in info["objects"].items():
         assert o["mesh_path"] is None or Path(o["mesh_path"]).is_file()
+
+
+def test_staged_ik_keeps_open_rows_on_the_plain_iterations_and_retires_what_it_is_told(hand):
+    """solve_ik_staged: a row never closed ends where solve_ik's 120 iterations take it; a row the
+    callback closes after the first stage keeps that stage's configuration; every stage sees
+    only the open rows, and the last one is flagged final."""
+    from pregrasp.feasibility.hand_ik import solve_ik, solve_ik_staged
+    from pregrasp.feasibility.ik_config import IKConfig
+
+    rng = np.random.default_rng(9)
+    q_true = hand.random_q(rng, 6)
+    p, R = hand.kinematics.forward(q_true)
+    q0 = hand.clip(q_true + 0.15 * rng.normal(size=q_true.shape))
+    cfg = IKConfig(iterations=120, stage_iterations=20)
+    seen = []
+
+    def on_stage(rows, q, err, ang, done_its, final):
+        seen.append((rows.copy(), done_its, final))
+        return np.isin(rows, [0, 1]) & (done_its == 20)
+
+    q_s, err_s, _ = solve_ik_staged(hand, p, -R[..., :, 2], q0, cfg, on_stage)
+    q_plain, err_plain, _ = solve_ik(hand, p, -R[..., :, 2], q0, cfg)
+    q_20, _, _ = solve_ik(hand, p, -R[..., :, 2], q0, IKConfig(iterations=20))
+    assert [s[1] for s in seen] == [20, 40, 60, 80, 100, 120] and [s[2] for s in seen] == [False] * 5 + [True]
+    assert seen[0][0].tolist() == list(range(6)) and all(s[0].tolist() == [2, 3, 4, 5] for s in seen[1:])
+    np.testing.assert_allclose(q_s[:2], q_20[:2], atol=1e-12)
+    np.testing.assert_allclose(q_s[2:], q_plain[2:], atol=1e-6)
+    np.testing.assert_allclose(err_s[2:], err_plain[2:], atol=1e-6)

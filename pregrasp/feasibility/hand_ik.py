@@ -166,7 +166,8 @@ def solve_ik_staged(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarra
     ``done_its`` iterations and returns an (M,) bool mask of the rows it is done with (typically:
     those that passed the check, those beyond hope, and every restart of a grasp already
     certified); on the last stage (``final``) every row closes. Rows keep iterating from where
-    they stopped, so a row open to the end follows exactly the iterations of :func:`solve_ik`.
+    they stopped, so a row open to the end follows the iterations of :func:`solve_ik` (but for
+    the steps under ``STATIONARY_STEP`` that a converged row still takes after a stage starts).
 
     Why: most rows of a batch are beyond hope early (a tip centimetres off, a link in the table)
     and a reachable grasp has often settled well before the last iteration. Measured on the seed
