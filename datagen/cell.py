@@ -11,9 +11,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from datagen.contexts import make_context
-from pregrasp.feasibility.hand_ik import solve_ik_staged, within_tolerance
+from pregrasp.feasibility.hand_ik import far_off, solve_ik_staged, within_tolerance
 from pregrasp.feasibility.ik_config import IKConfig
-from pregrasp.feasibility.kinematic_check import SceneGeometry, check_grasp
+from pregrasp.feasibility.kinematic_check import HOPELESS, SceneGeometry, check_grasp
 from pregrasp.feasibility.wrench_batched import wrench_closure_batched
 from pregrasp.feasibility.wrench_config import WrenchConfig
 from pregrasp.geometry.point_cloud import surface_points
@@ -38,9 +38,6 @@ CONTACT_CLEARANCE_M = 0.008
 """A fingertip pad cannot press on a surface point this close to an obstacle (a face lying on the
 table, or flush against a wall): such samples are never chosen as contacts."""
 
-
-HOPELESS = ("tip_error", "environment", "self_collision", "joint_limits")
-"""Check failures that further IK iterations did not repair (see ``IKConfig.hopeless_after``)."""
 
 CONTACT_RULES = ("distance", "pad")
 """How a surface sample is judged clear of obstacles (:func:`pad_clear_of_boxes`)."""
@@ -138,11 +135,12 @@ class PreparedCell:
             near = np.ones(len(rows), bool) if final else within_tolerance(err, ang, cfg, cfg.settled_tip_m,
                                                                        cfg.settled_pad_angle_deg)
             late = done_its >= cfg.hopeless_after
+            lost = far_off(err, cfg) if late else np.zeros(len(rows), bool)
             done = np.zeros(len(rows), bool)
             for i in range(len(rows)):
                 if near[i]:
                     why = check_grasp(self.hand, q[i], err[i], ang[i], self.scene, cfg)
-                elif late and err[i].max() > cfg.hopeless_tip_factor * cfg.tip_tolerance_m:
+                elif lost[i]:
                     why = "tip_error"
                 else:
                     continue

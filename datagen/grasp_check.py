@@ -23,15 +23,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datagen.cell import HOPELESS, MIN_CONTACT_SPACING_M, PreparedCell
+from datagen.cell import MIN_CONTACT_SPACING_M, PreparedCell
 from pregrasp.feasibility.hand_ik import (
     PALM_GRASP_POINT,
+    far_off,
     initial_guesses,
     palm_pose_to_wrist_q,
     solve_ik_staged,
     within_tolerance,
 )
-from pregrasp.feasibility.kinematic_check import check_grasp
+from pregrasp.feasibility.kinematic_check import HOPELESS, check_grasp
 from pregrasp.feasibility.wrench_batched import wrench_closure_batched
 
 
@@ -199,6 +200,7 @@ def check_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.ndar
                 return np.ones(len(rows), bool)
             settled = within_tolerance(err, ang, cfg, cfg.settled_tip_m, cfg.settled_pad_angle_deg)
             late = done_its >= cfg.hopeless_after
+            lost = far_off(err, cfg) if late else np.zeros(len(rows), bool)
             done = np.zeros(len(rows), bool)
             for i in range(len(rows)):
                 j = rep[rows[i]]
@@ -206,7 +208,7 @@ def check_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.ndar
                     continue
                 if settled[i]:
                     done[i] = late and judge(q[i], err[i], ang[i], j, count=False) in HOPELESS
-                elif late and err[i].max() > cfg.hopeless_tip_factor * cfg.tip_tolerance_m:
+                elif lost[i]:
                     done[i] = True
                     first[j] = first[j] or "tip_error"
             return done | decided[rep[rows]]

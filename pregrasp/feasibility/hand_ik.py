@@ -157,6 +157,12 @@ def within_tolerance(err: np.ndarray, ang: np.ndarray, cfg: IKConfig, tip_m: flo
     return (err.max(axis=1) <= tol) & (ang.max(axis=1) <= amax)
 
 
+def far_off(err: np.ndarray, cfg: IKConfig) -> np.ndarray:
+    """(N,) rows with a fingertip farther than ``cfg.hopeless_tip_factor`` tip tolerances from its
+    target (errors (N, 5) m): beyond hope once ``cfg.hopeless_after`` iterations are done."""
+    return err.max(axis=1) > cfg.hopeless_tip_factor * cfg.tip_tolerance_m
+
+
 def solve_ik_staged(hand, targets: np.ndarray, inward: np.ndarray, q0: np.ndarray, cfg: IKConfig,
                     on_stage, active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`solve_ik` in stages of ``cfg.stage_iterations`` that lets the caller retire rows early.

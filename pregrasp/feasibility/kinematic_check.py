@@ -14,6 +14,8 @@ from pregrasp.feasibility.ik_config import IKConfig
 from pregrasp.hand.hand_geometry import Box, convex_from_points, signed_distance
 
 REASONS = ("tip_error", "pad_angle", "joint_limits", "environment", "object_penetration", "self_collision")
+HOPELESS = ("tip_error", "environment", "self_collision", "joint_limits")
+"""Failures that further IK iterations did not repair (see ``IKConfig.hopeless_after``)."""
 
 
 @dataclass

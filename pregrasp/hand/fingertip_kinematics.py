@@ -83,12 +83,11 @@ class FingertipKinematics:
             # a single joint (the floating wrist's chain) is indexed by a slice: no copies
             self._levels.append((slice(js[0], js[0] + 1) if len(js) == 1 else js,
                                  None if d == 0 else (slice(ps[0], ps[0] + 1) if len(ps) == 1 else ps)))
-        self._chain_split = [(np.asarray([j for j in ch if not self._prismatic[j]]),
-                              np.asarray([j for j in ch if self._prismatic[j]], dtype=int)) for ch in self.tip_chain]
         self._tip_R = self.tip_placement[:, :3, :3]
         self._tip_t = self.tip_placement[:, :3, 3]
-        # (finger, joint) pairs where the joint moves the tip, and where their entries go in the
-        # flattened (5 positions + 5 pad normals) x 3 by nq Jacobian of :meth:`pad_jacobian`
+        # (finger, joint) pairs where the joint moves the tip (revolute, prismatic), and where
+        # their entries go in the flattened (5 positions + 5 pad normals) x 3 by nq Jacobian of
+        # :meth:`pad_jacobian`; joint index == q index
         F, nq = len(self.tip_chain), self.nq
         pairs = [(f, j) for f, ch in enumerate(self.tip_chain) for j in ch]
         rev = np.array([(f, j) for f, j in pairs if not self._prismatic[j]])
@@ -158,6 +157,13 @@ class FingertipKinematics:
         p, R = self._tips_fm(WR, Wt)
         return np.swapaxes(p, 0, 1), np.swapaxes(R, 0, 1)
 
+    def _tip_axes(self, q: np.ndarray):
+        """Finger-major tip positions (F, B, 3) and rotations (F, B, 3, 3), joint-major world
+        axes (nj, B, 3) and origins (nj, B, 3): what both Jacobians are made of."""
+        WR, o = self._frames(q)
+        p, R = self._tips_fm(WR, o)
+        return p, R, (WR @ self._axis_table[:, None, :, None])[..., 0], o
+
     def pad_jacobian(self, q: np.ndarray, weight: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What the fingertip IK needs in one pass: positions (B, F, 3), rotations (B, F, 3, 3)
         and the stacked Jacobian (B, 6F, nq) of the tip positions (rows 3f..3f+2, metres per
@@ -165,18 +171,16 @@ class FingertipKinematics:
         = omega_j x z), world frame. Equal to assembling it from :meth:`full_jacobians`; written
         out because the IK spends a third of its time here and the (finger, joint) pairs that
         are not zero are a fifth of the Jacobian."""
-        WR, o = self._frames(q)
-        p, R = self._tips_fm(WR, o)
-        B = q.shape[0] if np.ndim(q) == 2 else 1
-        a = (WR @ self._axis_table[:, None, :, None])[..., 0]  # (nj, B, 3) joint axes, world frame
+        p, R, a, o = self._tip_axes(q)
+        F, B = p.shape[:2]
         fr, jr = self._pj_rev
         ar = a[jr]  # (P, B, 3)
-        J = np.zeros((B, 6 * len(self.tip_parent) * self.nq))
+        J = np.zeros((B, 6 * F * self.nq))
         J[:, self._pj_rev_pos] = np.swapaxes(cross3(ar, p[fr] - o[jr]), 0, 1).reshape(B, -1)
         J[:, self._pj_rev_ori] = np.swapaxes(weight * cross3(ar, R[fr][..., :, 2]), 0, 1).reshape(B, -1)
         if len(self._pj_pri[1]):
             J[:, self._pj_pri_pos] = np.swapaxes(a[self._pj_pri[1]], 0, 1).reshape(B, -1)
-        return np.swapaxes(p, 0, 1), np.swapaxes(R, 0, 1), J.reshape(B, 6 * len(self.tip_parent), self.nq)
+        return np.swapaxes(p, 0, 1), np.swapaxes(R, 0, 1), J.reshape(B, 6 * F, self.nq)
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Fingertip positions (B, F, 3) and rotations (B, F, 3, 3) in the world frame."""
@@ -190,19 +194,15 @@ class FingertipKinematics:
     def full_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Positions (B, F, 3), rotations (B, F, 3, 3), positional Jacobians (B, F, 3, nq) and
         angular Jacobians (B, F, 3, nq) (world-frame angular velocity per joint velocity)."""
-        WR, o = self._frames(q)
-        p, R = self._tips(WR, o)
-        B, F = p.shape[:2]
-        a = (WR @ self._axis_table[:, None, :, None])[..., 0]  # (nj, B, 3) joint axes, world frame
+        p, R, a, o = self._tip_axes(q)
+        F, B = p.shape[:2]
         jp = np.zeros((B, F, 3, self.nq))
         jw = np.zeros((B, F, 3, self.nq))
-        for f, (rev, pri) in enumerate(self._chain_split):  # joint index == q index
-            arev = a[rev]  # (k, B, 3)
-            jw[:, f, :, rev] = arev  # advanced index first: (k, B, 3) slots
-            jp[:, f, :, rev] = cross3(arev, p[None, :, f] - o[rev])
-            if len(pri):
-                jp[:, f, :, pri] = a[pri]
-        return p, R, jp, jw
+        (fr, jr), (fp, jpr) = self._pj_rev, self._pj_pri
+        jw[:, fr, :, jr] = a[jr]  # split advanced indices: the (P, B, 3) slots come first
+        jp[:, fr, :, jr] = cross3(a[jr], p[fr] - o[jr])
+        jp[:, fp, :, jpr] = a[jpr]
+        return np.swapaxes(p, 0, 1), np.swapaxes(R, 0, 1), jp, jw
 
 
 def cross3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
