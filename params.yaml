@@ -84,6 +84,8 @@ train:
     completions: 20       # P of the paper
     from_dataset: 0.5     # fraction of conditions taken from dataset grasps (rest: random surface points)
     free_context: true    # also label every (object, scale) with no environment (the s_n input)
+    states: []            # and in these in-between states, NAME@VALUE: edge@0.5 (half over a table edge),
+                          # tilt@30 (pivoted 30 deg out of a packed row); datagen/contexts.py STATES
     check_restarts: 16
   mining:                 # a hard-negative label round (train/label_mining.py): `train labels --score DIR`
     per_cell: 6           # conditions labelled per cell: those the score function ranks highest ...
@@ -182,7 +184,7 @@ profiles:
       grasps_per_cell: 160
     train:                # sized for 2 cores (timings in the training note)
       cvae: {batch: 512, epochs: 20, eval_grasps_per_cell: 1, holdout_objects: [036_wood_block, 017_orange]}
-      labels: {per_cell: 10}
+      labels: {per_cell: 10, states: [edge@0.0, edge@0.5, tilt@15, tilt@30]}
       pretrain: {batch: 32, epochs: 20, clouds_per_context: 2}
       score: {batch: 128, epochs: 40}
     eval:

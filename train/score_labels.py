@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from datagen.contexts import CONTEXTS, context_function
 from datagen.grasp_library import GraspLibrary
 from datagen.shard_io import cell_key, read_json_record
 from datagen.stage import cell_seed
@@ -36,6 +37,7 @@ from train.cvae import INVALID_TOKEN, MODES
 from train.train_params import stage_hash, train_section
 
 SHARDS = "shards"
+DATASET_CONTEXTS = frozenset(CONTEXTS) - {"free"}
 MANIFEST = "labels.json"
 
 
@@ -61,17 +63,22 @@ class _Job:
 
 
 def plan_label_cells(ds_manifest: dict, params: dict) -> list[LabelCell]:
-    """The dataset's cells (their own seeds), then one 'free' cell per (object, scale)."""
+    """The dataset's cells (their own seeds), then per (object, scale) one 'free' cell and one cell
+    per state context of ``train.labels.states`` (``edge@0.5``, ``tilt@30``: datagen/contexts.py)."""
     cells = [LabelCell(r["cell_key"], r["object_id"], r["context_id"], tuple(r["scale"]), int(r["seed"]))
              for r in ds_manifest["cells"]]
-    if params["train"]["labels"].get("free_context", True):
-        seen = set()
-        for r in ds_manifest["cells"]:
-            k = cell_key(r["object_id"], "free", r["scale"])
+    lc = params["train"]["labels"]
+    extra = (["free"] if lc.get("free_context", True) else []) + list(lc.get("states") or [])
+    for ctx in extra:
+        context_function(ctx)  # an unknown or out-of-range state fails here, before any work
+    seen = {c.key for c in cells}
+    for r in ds_manifest["cells"]:
+        for ctx in extra:
+            k = cell_key(r["object_id"], ctx, r["scale"])
             if k not in seen:
                 seen.add(k)
-                cells.append(LabelCell(k, r["object_id"], "free", tuple(r["scale"]),
-                                       cell_seed(int(ds_manifest["seed"]), k)))
+                seed = cell_seed(int(ds_manifest["seed"]), k)
+                cells.append(LabelCell(k, r["object_id"], ctx, tuple(r["scale"]), seed))
     return cells
 
 
@@ -121,7 +128,9 @@ def label_cell(job: _Job) -> dict:
     cloud = ObjectBank(job.params, job.manifests_root).cloud(c.object_id, c.scale,
                                                              int(job.params["train"]["cloud_points"]))
     same = (ds.object_id == c.object_id) & np.all(np.isclose(ds.scale, c.scale), axis=1)
-    own = np.flatnonzero(same & (ds.cell_key == c.key)) if c.context_id != "free" else np.flatnonzero(same)
+    # a dataset cell draws from its own grasps; 'free' and the states, which no dataset cell holds,
+    # from every grasp of the object at this scale
+    own = np.flatnonzero(same & (ds.cell_key == c.key)) if c.context_id in DATASET_CONTEXTS else np.flatnonzero(same)
     rng = np.random.default_rng(c.seed)
     eligible = np.flatnonzero(cell.clear_of_obstacles)
     if job.score_dir is not None:

@@ -1,0 +1,84 @@
+"""The parametric in-between states of the score labels (datagen/contexts.py STATES)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from datagen.contexts import make_context
+from pregrasp.errors import StageError, UnknownNameError
+
+BOOK = trimesh.creation.box([0.05, 0.3, 0.3]).vertices  # thin along x, like the bookshelf's book
+
+
+def _world(ctx, v):
+    return v @ ctx.object_pose[:3, :3].T + ctx.object_pose[:3, 3]
+
+
+def _table_edge_x(ctx) -> float:
+    table = ctx.boxes[0]
+    return float(table.pose[0, 3] + table.half_extents_m[0])
+
+
+@pytest.mark.parametrize("overhang", [0.0, 0.2, 0.5])
+def test_edge_state_overhangs_the_table_by_the_asked_fraction(overhang):
+    ctx = make_context(f"edge@{overhang}", BOOK, [BOOK])
+    w = _world(ctx, BOOK)
+    length = w[:, 0].max() - w[:, 0].min()
+    beyond = w[:, 0].max() - _table_edge_x(ctx)
+    assert beyond == pytest.approx(overhang * length, abs=1e-9)
+
+
+def test_edge_at_a_third_is_the_dataset_edge_context():
+    a, b = make_context("edge@0.3333333333333333", BOOK), make_context("edge", BOOK)
+    assert _table_edge_x(a) == pytest.approx(_table_edge_x(b), abs=1e-12)
+
+
+@pytest.mark.parametrize("degrees", [0.0, 15.0, 30.0])
+def test_tilt_pivots_on_the_front_bottom_edge_and_comes_out_of_the_row(degrees):
+    ctx = make_context(f"tilt@{degrees}", BOOK, [BOOK])  # also checks: nothing starts inside an obstacle
+    w = _world(ctx, BOOK)
+    upright = _world(make_context("tilt@0", BOOK), BOOK)
+    table, left, right, wall = ctx.boxes
+    # the front bottom edge stays where it was, on the table
+    front_bottom = (BOOK[:, 1] == BOOK[:, 1].min()) & (BOOK[:, 2] == BOOK[:, 2].min())
+    np.testing.assert_allclose(w[front_bottom], upright[front_bottom], atol=1e-12)
+    assert w[:, 2].min() >= -1e-12
+    # between the neighbours, in front of the wall
+    assert w[:, 0].min() > left.pose[0, 3] + left.half_extents_m[0]
+    assert w[:, 0].max() < right.pose[0, 3] - right.half_extents_m[0]
+    assert w[:, 1].max() < wall.pose[1, 3] - wall.half_extents_m[1]
+    # the top comes forward past the neighbours' front faces by h sin(angle)
+    neighbours_front = left.pose[1, 3] - left.half_extents_m[1]
+    top_front = w[:, 1].min()
+    assert top_front == pytest.approx(upright[:, 1].min() - 0.3 * np.sin(np.radians(degrees)), abs=1e-9)
+    assert (top_front < neighbours_front) == (degrees > 10.0)
+
+
+def test_bad_state_names_and_values_are_one_line_errors_naming_the_field():
+    with pytest.raises(UnknownNameError, match="unknown state context 'spin'.*edge, tilt"):
+        make_context("spin@3", BOOK)
+    with pytest.raises(StageError, match=r"train\.labels\.states.*'x' is not a number"):
+        make_context("tilt@x", BOOK)
+    with pytest.raises(StageError, match="outside"):
+        make_context("tilt@90", BOOK)
+
+
+def test_label_cells_add_one_cell_per_object_scale_and_state():
+    from train.score_labels import plan_label_cells
+
+    cells = [{"cell_key": f"o{i}__table__s1", "object_id": f"o{i}", "context_id": "table", "scale": [1.0, 1.0, 1.0],
+              "seed": i} for i in range(2)]
+    cells.append({"cell_key": "o0__wall__s1", "object_id": "o0", "context_id": "wall", "scale": [1.0, 1.0, 1.0],
+                  "seed": 5})
+    ds = {"seed": 0, "cells": cells}
+    params = {"train": {"labels": {"free_context": True, "states": ["edge@0.5", "tilt@30"]}}}
+    got = plan_label_cells(ds, params)
+    assert [c.context_id for c in got] == ["table", "table", "wall", "free", "edge@0.5", "tilt@30"] * 1 + [
+        "free", "edge@0.5", "tilt@30"]
+    assert len({c.key for c in got}) == len(got)
+    assert len({c.seed for c in got[3:]}) == 6
+    params["train"]["labels"]["states"] = ["tilt@75"]
+    with pytest.raises(StageError, match="outside"):
+        plan_label_cells(ds, params)
