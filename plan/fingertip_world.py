@@ -40,6 +40,11 @@ class FingertipConfig:
     """PhysX's cap on each fingertip's speed (None: none). A 30 g tip pushed by a few newtons
     against 2 N s/m of damping reaches 1.5-2 m/s, 6-8 mm per 4 ms step, and lands that deep in
     the object before the contact stops it (see ``params.yaml: plan.fingertip``)."""
+    friction_mu: float | None = None
+    """Friction coefficient of the fingertip pads (None: the scene's, like every other material).
+    PhysX averages the two coefficients of a contact. With the pads at the object's own mu, a
+    finger pressing down on a flat object can never slide it: the pad pulls with at most mu N,
+    the table holds with mu (N + m g)."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "FingertipConfig":
@@ -59,7 +64,8 @@ class FingertipWorld:
         self.tip, self.scene_def = tip, scene
         self.sim = build_scene(cfg, boxes=scene.boxes, ground=False)
         self.obj_body = self.sim.add_object(scene.obj, scene.object_pose, "object")
-        self.bodies = [self.sim.add_sphere(tip.radius_m, tip.mass_kg, _pose(PARK[i]), f, mu, gravity=False,
+        tip_mu = mu if tip.friction_mu is None else float(tip.friction_mu)
+        self.bodies = [self.sim.add_sphere(tip.radius_m, tip.mass_kg, _pose(PARK[i]), f, tip_mu, gravity=False,
                                        lock_rotation=True)
                        for i, f in enumerate(FINGERS)]
         if tip.max_speed_m_s is not None:

@@ -454,3 +454,22 @@ def test_graph_queries_with_a_fingertip_inside_an_obstacle_are_blocked(world):
     assert q.shape == (len(tri), len(tri), 3 * PLACEMENTS)
     assert not q[bottom, top, :PLACEMENTS].any() and q[bottom, top, PLACEMENTS:2 * PLACEMENTS].all()
     assert not q[bottom, top, 2 * PLACEMENTS:].any() and q[top, top].all()
+
+
+@pytest.mark.parametrize("tip_mu, slides", [(None, False), (1.0, True)])
+def test_a_pad_pressing_on_a_flat_sheet_drags_it_only_when_it_grips_more_than_the_table(tip_mu, slides):
+    """Cardboard on a table: a pad pressed down and pulled towards the edge. With the pads at the
+    object's own mu the table always holds harder than the pad pulls (mu N < mu (N + m g))."""
+    from plan.fingertip_world import FingertipConfig, FingertipWorld
+    from plan.scene import load_scene
+
+    scene = load_scene("cardboard", PARAMS)
+    T0 = scene.object_pose
+    w = FingertipWorld(scene, FingertipConfig(max_speed_m_s=0.5, friction_mu=tip_mu))
+    top = scene.obj.vertices[:, 2].max()
+    p = T0[:3, :3] @ np.array([scene.obj.vertices[:, 0].min() + 0.04, 0.0, top]) + T0[:3, 3]
+    w.place(1, p, np.array([0.0, 0.0, 1.0]))
+    for t in range(100):  # 0.4 s: pressed 4 cm down, the target drawn 8 cm towards the edge (+x)
+        w.step(np.stack([p, p + [0.08 * min(1.0, t / 50), 0.0, -0.04]]), np.array([False, True]))
+    moved = float(w.object_pose()[0, 3] - T0[0, 3])
+    assert (moved > 0.02) if slides else (abs(moved) < 1e-3)
