@@ -94,76 +94,17 @@ def free(v):
 CONTEXTS: dict[str, Callable] = {"free": free, "table": table, "wall": wall, "slot": slot, "edge": edge, "shelf": shelf}
 
 
-def edge_at(v, overhang: float):
-    """The object overhangs a table edge at x = 0 by ``overhang`` (a fraction of its length along x).
-
-    0 is a ruler flush with the edge (the ruler and cardboard scenes' start), 1/3 is ``edge``."""
-    T, lo, hi = _place(v)
-    edge_x = hi[0] - (hi[0] - lo[0]) * overhang
-    return T, [_table(center_xy=(edge_x - TABLE_HALF[0], 0.0))]
-
-
-def tilt(v, degrees: float):
-    """A book pivoted out of a packed row: ``slot``'s neighbours plus a wall behind (+y), the object
-    turned by ``degrees`` about the x axis through its bottom front edge (y = min, z = 0), so its
-    top comes forward (-y) past the neighbours and its back lifts off the table. 0 is the
-    bookshelf scene's start; the turn keeps every point inside the row's x span, on or above the
-    table and in front of the wall."""
-    T, lo, hi = _place(v)
-    h = hi[2]
-    half = [0.03, (hi[1] - lo[1]) / 2 + 0.02, h / 2]
-    boxes = [_table(), _box([lo[0] - GAP_M - 0.03, 0.0, h / 2], half), _box([hi[0] + GAP_M + 0.03, 0.0, h / 2], half),
-             _box([0.0, hi[1] + GAP_M + 0.01, (h + 0.15) / 2], [0.4, 0.01, (h + 0.15) / 2])]
-    a = np.radians(degrees)
-    R = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(a), -np.sin(a)], [0.0, np.sin(a), np.cos(a)]])
-    pivot = np.array([0.0, lo[1], 0.0])
-    P = np.eye(4)
-    P[:3, :3] = R
-    P[:3, 3] = pivot - R @ pivot
-    return P @ T, boxes
-
-
-STATES: dict[str, tuple[Callable, float, float]] = {"edge": (edge_at, 0.0, 0.9), "tilt": (tilt, 0.0, 60.0)}
-"""Parametric contexts ``NAME@VALUE`` (function, lowest and highest value): the in-between states a
-pregrasp passes through (a board pushed over an edge, a book tilted out of its row). The score
-labels use them (``train.labels.states``) so that the score rises along such a motion."""
-
-STATE_SEP = "@"
-
-
-def context_function(context_id: str) -> Callable:
-    """The placement function of a context id: a name of :data:`CONTEXTS` or ``NAME@VALUE`` of
-    :data:`STATES`; an unknown name or a value out of range is an error naming ``field``."""
-    if STATE_SEP not in context_id:
-        if context_id not in CONTEXTS:
-            raise UnknownNameError("context", context_id, CONTEXTS, field="datagen.contexts")
-        return CONTEXTS[context_id]
-    FIELD = "train.labels.states"
-    name, _, raw = context_id.partition(STATE_SEP)
-    if name not in STATES:
-        raise UnknownNameError("state context", name, STATES, field=FIELD)
-    fn, lo, hi = STATES[name]
-    try:
-        value = float(raw)
-    except ValueError:
-        raise StageError(f"state context '{context_id}': '{raw}' is not a number", field=FIELD) from None
-    if not lo <= value <= hi:
-        raise StageError(f"state context '{context_id}': {value} is outside [{lo}, {hi}]", field=FIELD)
-    return lambda v: fn(v, value)
-
-
 def make_context(context_id: str, vertices: np.ndarray, parts=None) -> ContextGeometry:
     """Context geometry for an object given its scaled surface vertices (V, 3), object frame.
-
-    ``context_id``: a name of :data:`CONTEXTS` or a parametric state ``NAME@VALUE`` (:data:`STATES`).
 
     ``parts``: the object's convex collision parts (list of (V_k, 3) arrays); when given, the
     object must not start inside an obstacle (more than 1 mm of overlap is an error).
     """
-    place = context_function(context_id)
+    if context_id not in CONTEXTS:
+        raise UnknownNameError("context", context_id, CONTEXTS, field="datagen.contexts")
     # place by everything that collides: convex parts (CoACD hulls) may reach past the surface
     solid = np.vstack([np.asarray(vertices), *[np.asarray(p) for p in (parts or [])]])
-    T, boxes = place(solid)
+    T, boxes = CONTEXTS[context_id](solid)
     if parts is not None:
         from pregrasp.hand.hand_geometry import convex_from_points, signed_distance
 

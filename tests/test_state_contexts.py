@@ -1,4 +1,4 @@
-"""The parametric in-between states of the score labels (datagen/contexts.py STATES)."""
+"""The parametric in-between states of the score labels (datagen/state_contexts.py)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import pytest
 import trimesh
 
 from datagen.contexts import make_context
+from datagen.state_contexts import make_any_context
 from pregrasp.errors import StageError, UnknownNameError
 
 BOOK = trimesh.creation.box([0.05, 0.3, 0.3]).vertices  # thin along x, like the bookshelf's book
@@ -23,7 +24,7 @@ def _table_edge_x(ctx) -> float:
 
 @pytest.mark.parametrize("overhang", [0.0, 0.2, 0.5])
 def test_edge_state_overhangs_the_table_by_the_asked_fraction(overhang):
-    ctx = make_context(f"edge@{overhang}", BOOK, [BOOK])
+    ctx = make_any_context(f"edge@{overhang}", BOOK, [BOOK])
     w = _world(ctx, BOOK)
     length = w[:, 0].max() - w[:, 0].min()
     beyond = w[:, 0].max() - _table_edge_x(ctx)
@@ -31,15 +32,19 @@ def test_edge_state_overhangs_the_table_by_the_asked_fraction(overhang):
 
 
 def test_edge_at_a_third_is_the_dataset_edge_context():
-    a, b = make_context("edge@0.3333333333333333", BOOK), make_context("edge", BOOK)
+    a, b = make_any_context("edge@0.3333333333333333", BOOK), make_context("edge", BOOK)
     assert _table_edge_x(a) == pytest.approx(_table_edge_x(b), abs=1e-12)
 
 
 @pytest.mark.parametrize("degrees", [0.0, 15.0, 30.0])
 def test_tilt_pivots_on_the_front_bottom_edge_and_comes_out_of_the_row(degrees):
-    ctx = make_context(f"tilt@{degrees}", BOOK, [BOOK])  # also checks: nothing starts inside an obstacle
+    from pregrasp.hand.hand_geometry import convex_from_points, signed_distance
+
+    ctx = make_any_context(f"tilt@{degrees}", BOOK, [BOOK])
     w = _world(ctx, BOOK)
-    upright = _world(make_context("tilt@0", BOOK), BOOK)
+    upright = _world(make_any_context("tilt@0", BOOK), BOOK)
+    for b in ctx.boxes:  # nothing starts inside an obstacle
+        assert signed_distance(convex_from_points(BOOK), ctx.object_pose, b.shape(), b.pose) > -1e-6
     table, left, right, wall = ctx.boxes
     # the front bottom edge stays where it was, on the table
     front_bottom = (BOOK[:, 1] == BOOK[:, 1].min()) & (BOOK[:, 2] == BOOK[:, 2].min())
@@ -58,11 +63,11 @@ def test_tilt_pivots_on_the_front_bottom_edge_and_comes_out_of_the_row(degrees):
 
 def test_bad_state_names_and_values_are_one_line_errors_naming_the_field():
     with pytest.raises(UnknownNameError, match="unknown state context 'spin'.*edge, tilt"):
-        make_context("spin@3", BOOK)
+        make_any_context("spin@3", BOOK)
     with pytest.raises(StageError, match=r"train\.labels\.states.*'x' is not a number"):
-        make_context("tilt@x", BOOK)
+        make_any_context("tilt@x", BOOK)
     with pytest.raises(StageError, match="outside"):
-        make_context("tilt@90", BOOK)
+        make_any_context("tilt@90", BOOK)
 
 
 def test_label_cells_add_one_cell_per_object_scale_and_state():

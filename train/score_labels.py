@@ -24,10 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.contexts import CONTEXTS, context_function
+from datagen.contexts import CONTEXTS
 from datagen.grasp_library import GraspLibrary
 from datagen.shard_io import cell_key, read_json_record
 from datagen.stage import cell_seed
+from datagen.state_contexts import is_state, make_any_context, parse_state
 from pregrasp.errors import StageError
 from pregrasp.executor import Failure, make_executor
 from pregrasp.geometry.environment_distance import box_arrays
@@ -64,13 +65,14 @@ class _Job:
 
 def plan_label_cells(ds_manifest: dict, params: dict) -> list[LabelCell]:
     """The dataset's cells (their own seeds), then per (object, scale) one 'free' cell and one cell
-    per state context of ``train.labels.states`` (``edge@0.5``, ``tilt@30``: datagen/contexts.py)."""
+    per state context of ``train.labels.states`` (``edge@0.5``, ``tilt@30``: datagen/state_contexts.py)."""
     cells = [LabelCell(r["cell_key"], r["object_id"], r["context_id"], tuple(r["scale"]), int(r["seed"]))
              for r in ds_manifest["cells"]]
     lc = params["train"]["labels"]
     extra = (["free"] if lc.get("free_context", True) else []) + list(lc.get("states") or [])
     for ctx in extra:
-        context_function(ctx)  # an unknown or out-of-range state fails here, before any work
+        if is_state(ctx):
+            parse_state(ctx)  # an unknown or out-of-range state fails here, before any work
     seen = {c.key for c in cells}
     for r in ds_manifest["cells"]:
         for ctx in extra:
@@ -115,6 +117,20 @@ def _score_model(job: _Job):
     return _CACHE[key]
 
 
+def _state_geometry(c: LabelCell, job: _Job):
+    """The geometry of a state cell (datagen/state_contexts.py), placed by the same processed
+    object as :class:`~datagen.cell.PreparedCell` builds; None for the dataset's contexts."""
+    if not is_state(c.context_id):
+        return None
+    from pregrasp.geometry.processed_object import ProcessingConfig, process_object
+    from pregrasp.manifest.object_registry import ObjectRegistry
+
+    reg = ObjectRegistry(Path(job.manifests_root) if job.manifests_root else None)
+    obj = process_object(reg.get(c.object_id), c.scale, ProcessingConfig.from_dict(job.params.get("processing")),
+                         manifest_path=reg.path(c.object_id))
+    return make_any_context(c.context_id, obj.vertices, [v for v, _ in obj.parts])
+
+
 def label_cell(job: _Job) -> dict:
     """Worker: label one cell and write its shard; returns its record."""
     from datagen.cell import PreparedCell
@@ -124,7 +140,8 @@ def label_cell(job: _Job) -> dict:
     t0 = time.perf_counter()
     c, lc = job.cell, job.params["train"]["labels"]
     ds, lib, models = _worker_state(job)
-    cell = PreparedCell(c.object_id, c.context_id, c.scale, c.seed, job.params, job.manifests_root)
+    cell = PreparedCell(c.object_id, c.context_id, c.scale, c.seed, job.params, job.manifests_root,
+                        geometry=_state_geometry(c, job))
     cloud = ObjectBank(job.params, job.manifests_root).cloud(c.object_id, c.scale,
                                                              int(job.params["train"]["cloud_points"]))
     same = (ds.object_id == c.object_id) & np.all(np.isclose(ds.scale, c.scale), axis=1)
