@@ -179,7 +179,7 @@ profiles:
       objects: [002_master_chef_can, 003_cracker_box, 004_sugar_box, 008_pudding_box, 010_potted_meat_can,
                 011_banana, 013_apple, 014_lemon, 017_orange, 021_bleach_cleanser, 036_wood_block,
                 040_large_marker, 055_baseball, 056_tennis_ball, 061_foam_brick, 077_rubiks_cube,
-                slab_large]   # no YCB object is over 25 cm; without one the generator stretches grasps on the scenes' (README)
+                slab_large, box_wide, box_tall, cylinder_tall]   # larger than any YCB object (README: Objects)
       contexts: [table, wall, slot, edge, shelf]
       scales: [[1.0, 1.0, 1.0], [0.75, 0.75, 0.75], [0.5, 1.0, 1.0], [1.0, 0.5, 1.0], [1.0, 1.0, 0.5]]
       grasps_per_cell: 160
