@@ -117,17 +117,13 @@ def _score_model(job: _Job):
     return _CACHE[key]
 
 
-def _state_geometry(c: LabelCell, job: _Job):
-    """The geometry of a state cell (datagen/state_contexts.py), placed by the same processed
-    object as :class:`~datagen.cell.PreparedCell` builds; None for the dataset's contexts."""
+def _state_geometry(c: LabelCell, bank):
+    """The geometry of a state cell (datagen/state_contexts.py), placed by the processed object of
+    ``bank`` (a :class:`~train.object_clouds.ObjectBank`, the same processing as
+    :class:`~datagen.cell.PreparedCell`); None for the dataset's contexts."""
     if not is_state(c.context_id):
         return None
-    from pregrasp.geometry.processed_object import ProcessingConfig, process_object
-    from pregrasp.manifest.object_registry import ObjectRegistry
-
-    reg = ObjectRegistry(Path(job.manifests_root) if job.manifests_root else None)
-    obj = process_object(reg.get(c.object_id), c.scale, ProcessingConfig.from_dict(job.params.get("processing")),
-                         manifest_path=reg.path(c.object_id))
+    obj = bank.get(c.object_id, c.scale)
     return make_any_context(c.context_id, obj.vertices, [v for v, _ in obj.parts])
 
 
@@ -140,10 +136,10 @@ def label_cell(job: _Job) -> dict:
     t0 = time.perf_counter()
     c, lc = job.cell, job.params["train"]["labels"]
     ds, lib, models = _worker_state(job)
+    bank = ObjectBank(job.params, job.manifests_root)
     cell = PreparedCell(c.object_id, c.context_id, c.scale, c.seed, job.params, job.manifests_root,
-                        geometry=_state_geometry(c, job))
-    cloud = ObjectBank(job.params, job.manifests_root).cloud(c.object_id, c.scale,
-                                                             int(job.params["train"]["cloud_points"]))
+                        geometry=_state_geometry(c, bank))
+    cloud = bank.cloud(c.object_id, c.scale, int(job.params["train"]["cloud_points"]))
     same = (ds.object_id == c.object_id) & np.all(np.isclose(ds.scale, c.scale), axis=1)
     # a dataset cell draws from its own grasps; 'free' and the states, which no dataset cell holds,
     # from every grasp of the object at this scale
@@ -153,7 +149,7 @@ def label_cell(job: _Job) -> dict:
     if job.score_dir is not None:
         from train.label_mining import MiningConfig, mine_conditions
 
-        obj_pts = ObjectBank(job.params, job.manifests_root).get(c.object_id, c.scale).points
+        obj_pts = bank.get(c.object_id, c.scale).points
         modes, thumb, index, _ = mine_conditions(_score_model(job), obj_pts, cell,
                                                  int(job.params["train"]["cloud_points"]),
                                                  MiningConfig.from_dict(job.params["train"].get("mining")), rng, c.seed)
