@@ -31,12 +31,16 @@ datagen:
   grasps_per_cell: 20   # certified grasps wanted per (object, context, scale)
   max_attempts_per_cell: 3000   # perturbation-walk candidates per cell (seed search has its own round budget)
   n_seeds: 3            # distinct seed grasps found automatically per cell
+  seed_rounds: 90       # seed-search rounds at most (64 candidates each); paper: first seeds came as late as round 77
   perturb_radius_m: 0.015
   ik:
     restarts: 16
     iterations: 120       # damped least-squares iterations, at most
     stage_iterations: 20  # a row is checked every this many iterations and retired once it passes
-    hopeless_after: 40    # then rows > 2 tip tolerances off, or in collision with obstacles/itself, are dropped
+    hopeless_after: 20    # then a row is dropped when a tip is > hopeless_tip_factor tip tolerances off or
+    hopeless_tip_factor: 1.0        # (at that stage) the hand is in an obstacle
+    hopeless_penetration_after: 40  # and here when the hand is this many penetration tolerances in the object
+    hopeless_penetration_factor: 2.5
     tip_tolerance_m: 0.005
     pad_angle_deg: 60.0
     penetration_tolerance_m: 0.002

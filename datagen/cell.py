@@ -11,9 +11,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from datagen.contexts import make_context
-from pregrasp.feasibility.hand_ik import far_off, solve_ik_staged, within_tolerance
+from pregrasp.feasibility.hand_ik import solve_ik_staged, within_tolerance
 from pregrasp.feasibility.ik_config import IKConfig
-from pregrasp.feasibility.kinematic_check import HOPELESS, SceneGeometry, check_grasp
+from pregrasp.feasibility.kinematic_check import HOPELESS, SceneGeometry, beyond_hope, check_grasp
 from pregrasp.feasibility.wrench_batched import wrench_closure_batched
 from pregrasp.feasibility.wrench_config import WrenchConfig
 from pregrasp.geometry.point_cloud import surface_points
@@ -135,20 +135,22 @@ class PreparedCell:
             near = np.ones(len(rows), bool) if final else within_tolerance(err, ang, cfg, cfg.settled_tip_m,
                                                                        cfg.settled_pad_angle_deg)
             late = done_its >= cfg.hopeless_after
-            lost = far_off(err, cfg) if late else np.zeros(len(rows), bool)
+            lost = np.full(len(rows), "", dtype=object)
+            if late and not near.all():
+                lost[~near] = beyond_hope(self.hand, q[~near], err[~near], ang[~near], self.scene, cfg, done_its)
             done = np.zeros(len(rows), bool)
             for i in range(len(rows)):
                 if near[i]:
                     why = check_grasp(self.hand, q[i], err[i], ang[i], self.scene, cfg)
                 elif lost[i]:
-                    why = "tip_error"
+                    why = str(lost[i])
                 else:
                     continue
                 j, k = rows[i], keep[rows[i]]
                 if why is None:
                     found[j] = (idx[k], q[i], float(w.residual[k]), float(w.margin[k]), float(err[i].max()))
                     done[i] = True
-                elif final or (late and why in HOPELESS):
+                elif final or lost[i] or (late and why in HOPELESS):
                     self.stats[why] += 1
                     done[i] = True
             return done

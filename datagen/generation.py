@@ -124,7 +124,7 @@ def generate_cell(object_id: str, context_id: str, scale, n_target: int, max_att
     cell.stats["transferred"] = len(seeds)
     seeds = seeds[:n_target]
     if not seeds:
-        found, tried = find_seeds(cell, int(dg.get("n_seeds", 3)))
+        found, tried = find_seeds(cell, int(dg.get("n_seeds", 3)), max_rounds=int(dg.get("seed_rounds", 90)))
         seeds, seed_candidates = found, seed_candidates + tried
     t2 = time.perf_counter()
     attempts = 0  # the walk's budget; seed candidates are counted apart

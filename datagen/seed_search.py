@@ -220,7 +220,9 @@ def find_seeds(cell: PreparedCell, n_seeds: int, max_rounds: int = 90, batch: in
     """Up to ``n_seeds`` distinct certified seeds; returns (accepted tuples, candidates certified).
 
     Searches at most ``max_rounds`` rounds of ``batch`` candidates, and stops after
-    ``settle_rounds`` once it has at least one seed (the walk then explores from it).
+    ``settle_rounds`` once it has at least one seed (the walk then explores from it). Counts the
+    rounds searched (``seed_rounds``) and the round of the first seed (``first_seed_round``) in
+    ``cell.stats``.
     """
     seeds, approaches, tried = [], [], 0
     r = 0
@@ -232,6 +234,7 @@ def find_seeds(cell: PreparedCell, n_seeds: int, max_rounds: int = 90, batch: in
             else:  # contact-first sampling certifies more often; it gets two rounds in three
                 rounds.append((rr, *_opposition_candidates(cell, batch // 8, restarts=8)))
         r += len(rounds)
+        cell.stats["seed_rounds"] = r
         rounds = [x for x in rounds if len(x[1])]
         if not rounds:
             continue
@@ -248,6 +251,8 @@ def find_seeds(cell: PreparedCell, n_seeds: int, max_rounds: int = 90, batch: in
                 return seeds, tried
             if _distinct(a[j], approaches, min_seed_angle_deg):
                 cell.stats["seeds_hand_first" if rr % 3 == 0 else "seeds_contact_first"] += 1
+                if not seeds:
+                    cell.stats["first_seed_round"] = rr
                 seeds.append(acc)
                 approaches.append(a[j])
                 if len(seeds) == n_seeds:

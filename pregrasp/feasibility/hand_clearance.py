@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pregrasp.feasibility.kinematic_check import SceneGeometry
-from pregrasp.hand.hand_geometry import signed_distance
+from pregrasp.hand.hand_geometry import placed_distance, transform
 
 FINGER_PREFIXES = ("thumb", "index_finger", "middle_finger", "ring_finger", "little_finger")
 """Link-name prefix per finger, in the fingertip order thumb, index, middle, ring, little."""
@@ -46,17 +46,19 @@ def violations(hand, q: np.ndarray, scene: SceneGeometry, contacting: np.ndarray
     """
     col = hand.collision
     poses = col.link_poses(q[None])[0] if poses is None else poses
+    placed = [transform(T) for T in poses]
+    to = scene.placed_object
     env = obj = 0.0
     for i, name in enumerate(col.links):
-        for b, bs in zip(scene.boxes, scene.box_shapes):
-            env = max(env, -signed_distance(col.shapes[name], poses[i], bs, b.pose))
+        for bs, tb in scene.placed_boxes:
+            env = max(env, -placed_distance(col.shapes[name], placed[i], bs, tb))
         f = finger_of_link(name)
         shapes = col.contact_shapes[name] if f >= 0 and contacting[f] else [col.shapes[name]]
         for shape in shapes:
             for part in scene.object_parts:
-                obj = max(obj, -signed_distance(shape, poses[i], part, scene.object_pose))
+                obj = max(obj, -placed_distance(shape, placed[i], part, to))
     return Violations(object_penetration_m=obj, environment_penetration_m=env,
-                      self_collision=bool(col.self_collisions(q, poses=poses)))
+                      self_collision=bool(col.self_collisions(q, placed=placed)))
 
 
 __all__ = ["FINGER_PREFIXES", "Violations", "finger_of_link", "violations"]

@@ -37,9 +37,15 @@ class IKConfig:
     (5 of 6 after the full 120 iterations, pads within 10 degrees)."""
     hopeless_after: int = 40
     """From this many iterations on, a row still farther than ``hopeless_tip_factor`` times the
-    tip tolerance from a contact, or touching an obstacle or itself, is given up: measured on the
-    seed search and the walk of two cells (2,000 rows), none of those rows passed later."""
+    tip tolerance from a contact, with a pad past ``pad_angle_deg`` or touching an obstacle, is
+    given up (:func:`~pregrasp.feasibility.kinematic_check.beyond_hope` says what was measured)."""
     hopeless_tip_factor: float = 2.0
+    hopeless_penetration_after: int = 40
+    hopeless_penetration_factor: float = 2.5
+    """At the stage that ends this many iterations in, a row whose links outside the pads sink
+    deeper into the object than this many ``penetration_tolerance_m`` is given up as well (the
+    hand's obstacle test runs once, at the first stage from ``hopeless_after`` on; see
+    :func:`~pregrasp.feasibility.kinematic_check.beyond_hope`)."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "IKConfig":

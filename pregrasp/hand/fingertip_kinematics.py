@@ -55,6 +55,19 @@ class FingertipKinematics:
         self._prismatic = np.array([jt.prismatic for jt in self.joints])  # (nj,)
         self._placement_R = np.stack([jt.placement[:3, :3] for jt in self.joints])
         self._placement_t = np.stack([jt.placement[:3, 3] for jt in self.joints])
+        # Rodrigues, R(a) = I + sin(a) K + (1 - cos(a)) K^2 with K the axis' cross-product matrix,
+        # premultiplied by the placement: parent <- joint = P + sin(a) PK + (1 - cos(a)) PK^2,
+        # three array operations per batch instead of nine entries and a 3x3 product (the
+        # forward kinematics is a third of the IK's time)
+        K = np.zeros((len(self.joints), 3, 3))
+        x, y, z = self._axis_table.T
+        K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -z, y, -x
+        K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = z, -y, x
+        K[self._prismatic] = 0.0
+        self._PK = self._placement_R @ K
+        self._PK2 = self._placement_R @ K @ K
+        slide = (self._placement_R @ self._axis_table[..., None])[..., 0]  # parent-frame axis per unit of q
+        self._P_axis = np.where(self._prismatic[:, None], slide, 0.0)
         self.tip_parent = []
         self.tip_placement = []
         for name in frame_names:
@@ -103,28 +116,9 @@ class FingertipKinematics:
         """World <- joint frames (after the joint's own motion), joint-major so that each joint's
         batch is one contiguous block: rotations (nj, B, 3, 3) and origins (nj, B, 3)."""
         q = np.atleast_2d(np.asarray(q, float))
-        B = q.shape[0]
-        nj = len(self.joints)
-        axes = self._axis_table  # (nj, 3)
-        prism = self._prismatic
-        # every joint's local motion at once (Rodrigues for all; prismatic joints get identity)
-        ang = np.where(prism[:, None], 0.0, q.T)  # (nj, B)
-        x, y, z = (axes[:, i, None] for i in range(3))
-        c, s_ = np.cos(ang), np.sin(ang)
-        C = 1.0 - c
-        Rq = np.empty((nj, B, 3, 3))
-        Rq[..., 0, 0] = c + x * x * C
-        Rq[..., 0, 1] = x * y * C - z * s_
-        Rq[..., 0, 2] = x * z * C + y * s_
-        Rq[..., 1, 0] = y * x * C + z * s_
-        Rq[..., 1, 1] = c + y * y * C
-        Rq[..., 1, 2] = y * z * C - x * s_
-        Rq[..., 2, 0] = z * x * C - y * s_
-        Rq[..., 2, 1] = z * y * C + x * s_
-        Rq[..., 2, 2] = c + z * z * C
-        MR = self._placement_R[:, None] @ Rq  # (nj, B, 3, 3) parent <- joint rotation
-        slide = np.where(prism[:, None, None], q.T[..., None] * axes[:, None, :], 0.0)  # (nj, B, 3)
-        Mt = self._placement_t[:, None, :] + (self._placement_R[:, None] @ slide[..., None])[..., 0]
+        qT = q.T[..., None, None]  # (nj, B, 1, 1)
+        MR = self._placement_R[:, None] + np.sin(qT) * self._PK[:, None] + (1.0 - np.cos(qT)) * self._PK2[:, None]
+        Mt = self._placement_t[:, None, :] + q.T[..., None] * self._P_axis[:, None, :]  # (nj, B, 3)
         WR = np.empty_like(MR)
         Wt = np.empty_like(Mt)
         for js, ps in self._levels:

@@ -37,8 +37,14 @@ _REQ = coal.DistanceRequest()
 
 def signed_distance(a, Ta: np.ndarray, b, Tb: np.ndarray) -> float:
     """Signed distance in metres between two coal shapes placed by (4, 4) world transforms."""
-    res = coal.DistanceResult()
-    return float(coal.distance(a, transform(Ta), b, transform(Tb), _REQ, res))
+    return placed_distance(a, transform(Ta), b, transform(Tb))
+
+
+def placed_distance(a, ta: coal.Transform3s, b, tb: coal.Transform3s) -> float:
+    """:func:`signed_distance` for shapes already placed by coal transforms (building the two
+    transforms took half of each query; callers that test one link against several shapes, or
+    one obstacle against many configurations, build each once)."""
+    return float(coal.distance(a, ta, b, tb, _REQ, coal.DistanceResult()))
 
 
 @dataclass(frozen=True)
@@ -111,18 +117,26 @@ class HandCollisionModel:
         J = self.kinematics.joint_frames(q)
         return J[:, self._frame_parent] @ self._frame_placement
 
-    def pair_distances(self, q: np.ndarray, pairs, poses: np.ndarray | None = None) -> np.ndarray:
+    def pair_distances(self, q: np.ndarray, pairs, poses: np.ndarray | None = None,
+                       placed: list | None = None) -> np.ndarray:
         """Signed distances (P,) between link pairs at one configuration ``q`` (nq,); ``poses``
-        (L, 4, 4) are its link poses when the caller already has them."""
-        poses = self.link_poses(np.asarray(q)[None])[0] if poses is None else poses
-        idx = {n: i for i, n in enumerate(self.links)}
-        return np.array([signed_distance(self.shapes[a], poses[idx[a]], self.shapes[b], poses[idx[b]])
+        (L, 4, 4) are its link poses, ``placed`` their coal transforms, when the caller already has them."""
+        if placed is None:
+            placed = [transform(T) for T in (self.link_poses(np.asarray(q)[None])[0] if poses is None else poses)]
+        idx = self._link_index
+        return np.array([placed_distance(self.shapes[a], placed[idx[a]], self.shapes[b], placed[idx[b]])
                          for a, b in pairs])
 
-    def self_collisions(self, q: np.ndarray, margin_m: float = 0.0, poses: np.ndarray | None = None
-                        ) -> list[tuple[str, str, float]]:
+    @property
+    def _link_index(self) -> dict[str, int]:
+        if not hasattr(self, "_idx"):
+            self._idx = {n: i for i, n in enumerate(self.links)}
+        return self._idx
+
+    def self_collisions(self, q: np.ndarray, margin_m: float = 0.0, poses: np.ndarray | None = None,
+                        placed: list | None = None) -> list[tuple[str, str, float]]:
         """Non-excluded link pairs closer than ``margin_m`` (negative distance = overlap)."""
-        d = self.pair_distances(q, self.self_pairs, poses)
+        d = self.pair_distances(q, self.self_pairs, poses, placed)
         return [(a, b, float(x)) for (a, b), x in zip(self.self_pairs, d) if x < margin_m]
 
     def distances_to_shapes(self, q: np.ndarray, shapes: list, poses: list[np.ndarray]) -> np.ndarray:
