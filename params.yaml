@@ -41,6 +41,7 @@ datagen:
     hopeless_tip_factor: 1.0        # (at that stage) the hand is in an obstacle
     hopeless_penetration_after: 40  # and here when the hand is this many penetration tolerances in the object
     hopeless_penetration_factor: 2.5
+    walk_penetration_factor: 1.5    # the same in the perturbation walk
     tip_tolerance_m: 0.005
     pad_angle_deg: 60.0
     penetration_tolerance_m: 0.002

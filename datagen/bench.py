@@ -31,7 +31,51 @@ def _bench(args) -> int:
     return report("datagen", res, args.out)
 
 
+def _bench_stage(args) -> int:
+    """The whole datagen stage of a profile into a fresh folder, on the profile's executor: the
+    end-to-end figure (certified grasps per second of wall time, seed search and shard writing
+    included), with where the processes' time went."""
+    import json
+    import tempfile
+    from collections import Counter
+    from pathlib import Path
+
+    from datagen.stage import run_datagen
+    from pregrasp.cli.bench import report
+    from pregrasp.params import resolve_params
+
+    params = resolve_params(args.params, args.profile)
+    with tempfile.TemporaryDirectory(prefix="pregrasp-bench-datagen-") as tmp:
+        out = Path(args.work) if args.work else Path(tmp)
+        t = time.perf_counter()
+        s = run_datagen(params, out, params_path=args.params)
+        wall = time.perf_counter() - t
+        if s["skipped"]:
+            print(f"note: {len(s['skipped'])} cells were already current in {out} and were not recomputed")
+        cpu, cells = Counter(), Counter()
+        for f in sorted((out / "shards").glob("*.timing.json")):
+            shard = json.loads(f.with_name(f.name.replace(".timing.json", ".json")).read_text())
+            kind = "with_grasps" if shard["n_grasps"] else "seedless"
+            cells[kind] += 1
+            for k, v in json.loads(f.read_text())["timings_s"].items():
+                if k in ("seeds", "walk", "setup"):
+                    cpu[f"{kind}_{k}"] += v
+        ds = json.loads((out / "dataset.json").read_text())
+    res = {"profile": s["profile"], "workers": (params.get("executor") or {}).get("workers"),
+           "cells": s["cells_planned"], "cells_with_grasps": cells["with_grasps"], "grasps": s["grasps"],
+           "wall_s": round(wall, 1), "certified_grasps_per_s": round(s["grasps"] / wall, 2),
+           "process_s": {k: round(v, 1) for k, v in sorted(cpu.items())},
+           "acceptance_rate_by_context": ds.get("acceptance_rate_by_context"), "recomputed": len(s["done"])}
+    return report("datagen_stage", res, args.out)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
+    st = sub.add_parser("datagen-stage", help="the whole datagen stage of a profile: certified grasps per second")
+    st.add_argument("--params", default="params.yaml")
+    st.add_argument("--profile", default=None)
+    st.add_argument("--work", default=None, help="folder to generate into (default: a temporary one, removed after)")
+    st.add_argument("--out")
+    st.set_defaults(func=_bench_stage)
     p = sub.add_parser("datagen", help="certified grasps per second (single process)")
     p.add_argument("cells", nargs="*", default=["013_apple:table", "003_cracker_box:wall", "036_wood_block:table"],
                    help="OBJECT:CONTEXT cells")

@@ -5,6 +5,7 @@ batched certification of candidate grasps (wrench closure, IK, kinematic check).
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -60,7 +61,7 @@ def clear_of_boxes(points_w: np.ndarray, boxes, clearance: float) -> np.ndarray:
     for b in boxes:
         local = (points_w - b.pose[:3, 3]) @ b.pose[:3, :3]
         outside = np.maximum(np.abs(local) - b.half_extents_m, 0.0)
-        ok &= np.linalg.norm(outside, axis=1) > clearance
+        ok &= np.einsum("ij,ij->i", outside, outside) > clearance * abs(clearance)  # |outside| > clearance
     return ok
 
 
@@ -112,8 +113,10 @@ class PreparedCell:
         R, t = self.T[:3, :3], self.T[:3, 3]
         return p @ R.T if vec else p @ R.T + t
 
-    def certify(self, idx: np.ndarray, q0: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float, float, float]]:
-        """Certify candidate contact sets (K, 5) of surface-sample indices, IK from q0 (K, nq).
+    def certify(self, idx: np.ndarray, q0: np.ndarray, walk: bool = False
+                ) -> list[tuple[np.ndarray, np.ndarray, float, float, float]]:
+        """Certify candidate contact sets (K, 5) of surface-sample indices, IK from q0 (K, nq);
+        ``walk``: candidates of the perturbation walk (``IKConfig.walk_penetration_factor``).
 
         Returns accepted (indices, q, residual, margin, tip_error) tuples, in candidate order.
         """
@@ -127,6 +130,8 @@ class PreparedCell:
         inward = -self.to_world(n[keep], vec=True)
         found: dict[int, tuple] = {}
         cfg = self.ikcfg
+        if walk:
+            cfg = replace(cfg, hopeless_penetration_factor=cfg.walk_penetration_factor)
 
         def decide(rows, q, err, ang, done_its, final):
             # a settled row (IKConfig.settled_tip_m) gets the full check and is done once it passes; one that

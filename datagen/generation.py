@@ -146,7 +146,7 @@ def generate_cell(object_id: str, context_id: str, scale, n_target: int, max_att
         cell.stats["duplicate"] += int((~fresh).sum())
         if not fresh.any():
             continue
-        for acc in cell.certify(cand[fresh], q0[fresh]):
+        for acc in cell.certify(cand[fresh], q0[fresh], walk=True):
             key = tuple(acc[0])
             if key in seen or len(accepted) >= n_target:
                 continue

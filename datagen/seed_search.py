@@ -83,15 +83,24 @@ def _seed_candidates(cell: PreparedCell, k: int) -> tuple[np.ndarray, np.ndarray
     best_d = np.full((k, 5), np.inf)
     best_s = np.zeros((k, 5))
     touched = np.zeros((k, 5), bool)
+    # Only fingers still open are looked up, and only within MAX_PROJECTION_M (farther reads as
+    # inf): a finger never that close at any level fails the projection below either way, and
+    # the nearest-sample queries were half of this sampler's time.
     for s in levels:
+        if touched.all():
+            break
         qs = q.copy()
         for f, joints in flex.items():
             qs[:, joints] = s * gains[f]
         tips, _ = hand.kinematics.forward(np.clip(qs, lo, hi))
         tips_o = ((tips - t) @ Rt).reshape(-1, 3)
-        d, near = cell.tree.query(tips_o)
-        sd = ((tips_o - cell.pts[near]) * cell.nrm[near]).sum(-1).reshape(k, 5)
-        d = d.reshape(k, 5)
+        ask = ~touched.ravel()
+        d = np.full(5 * k, np.inf)
+        sd = np.full(5 * k, np.inf)
+        d[ask], near = cell.tree.query(tips_o[ask], distance_upper_bound=MAX_PROJECTION_M)
+        near = np.minimum(near, len(cell.pts) - 1)  # the misses' index is n; their d is inf
+        sd[ask] = ((tips_o[ask] - cell.pts[near]) * cell.nrm[near]).sum(-1)
+        d, sd = d.reshape(k, 5), sd.reshape(k, 5)
         touch_now = (sd < 0.002) & (d < 0.02) & ~touched
         closer = (d < best_d) & ~touched
         upd = touch_now | closer
@@ -137,6 +146,7 @@ def _opposition_candidates(cell: PreparedCell, k: int, restarts: int = 4) -> tup
     hand, rng = cell.hand, cell.rng
     eligible = np.flatnonzero(cell.clear_of_obstacles)
     pts, nrm = cell.pts, cell.nrm
+    pts_e, nrm_e = pts[eligible], nrm[eligible]
     idx_out, q_out, a_out = [], [], []
     # no sample clear of the obstacles (a board thinner than the contact clearance lying on a
     # table): nothing to sample, the cell simply finds no seed
@@ -144,10 +154,10 @@ def _opposition_candidates(cell: PreparedCell, k: int, restarts: int = 4) -> tup
         it = eligible[rng.integers(len(eligible))]
         nt = nrm[it]
         # across: samples facing the thumb (normals opposed) on the far side, near the thumb's line
-        rel = pts[eligible] - pts[it]
+        rel = pts_e - pts[it]
         depth = -(rel @ nt)
-        lateral = np.linalg.norm(rel + depth[:, None] * nt, axis=1)
-        opposed = (nrm[eligible] @ nt < -0.7) & (depth > 0.01) & (depth < 0.10) & (lateral < 0.02)
+        lateral_sq = np.einsum("ij,ij->i", rel, rel) - depth * depth  # |rel|^2 = depth^2 + lateral^2
+        opposed = (nrm_e @ nt < -0.7) & (depth > 0.01) & (depth < 0.10) & (lateral_sq < 0.02 ** 2)
         if not opposed.any():
             cell.stats["seed_projection"] += 1
             continue
@@ -174,20 +184,22 @@ def _opposition_candidates(cell: PreparedCell, k: int, restarts: int = 4) -> tup
         s_axis = cell.to_world(-nt[None], vec=True)[0]  # thumb pushes along -n_t
         u_w = cell.to_world(u[None], vec=True)[0]
         made = 0
+        across = _cross(s_axis, u_w)
+        centroid = c.mean(0)
         for _ in range(3 * restarts):
             if made == restarts:
                 break
-            a = np.cross(s_axis, u_w) * rng.choice([-1.0, 1.0]) + 0.3 * rng.normal(size=3)
+            a = across * rng.choice([-1.0, 1.0]) + 0.3 * rng.normal(size=3)
             a -= (a @ s_axis) * s_axis
             if a[2] > 0:
                 a[2] = -a[2]
-            a /= np.linalg.norm(a)
+            a /= np.sqrt(a @ a)
             y = -a
             x = -u_w + 0.2 * rng.normal(size=3)  # index (+x on the palm) first, little last
             x -= (x @ y) * y
-            x /= np.linalg.norm(x)
-            R = np.column_stack([x, y, np.cross(x, y)])
-            origin = c.mean(0) - R @ PALM_GRASP_POINT
+            x /= np.sqrt(x @ x)
+            R = np.array([x, y, _cross(x, y)]).T
+            origin = centroid - R @ PALM_GRASP_POINT
             palm_pts = origin + PALM_PROBES @ R.T
             if not clear_of_boxes(palm_pts, cell.ctx.boxes, PALM_CLEARANCE_M).all():
                 cell.stats["palm_blocked"] += 1  # the palm would sit in an obstacle: skip the IK
@@ -203,6 +215,12 @@ def _opposition_candidates(cell: PreparedCell, k: int, restarts: int = 4) -> tup
     if not idx_out:
         return np.zeros((0, 5), np.int64), np.zeros((0, hand.nq)), np.zeros((0, 3))
     return np.array(idx_out), np.array(q_out), np.array(a_out)
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (np.cross costs ten times as much on single vectors, and
+    the contact-first sampler calls it per palm pose)."""
+    return np.array([u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]])
 
 
 def _distinct(a: np.ndarray, chosen: list[np.ndarray], min_angle_deg: float) -> bool:

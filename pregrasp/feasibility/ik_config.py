@@ -42,10 +42,14 @@ class IKConfig:
     hopeless_tip_factor: float = 2.0
     hopeless_penetration_after: int = 40
     hopeless_penetration_factor: float = 2.5
+    walk_penetration_factor: float = 1.5
     """At the stage that ends this many iterations in, a row whose links outside the pads sink
     deeper into the object than this many ``penetration_tolerance_m`` is given up as well (the
     hand's obstacle test runs once, at the first stage from ``hopeless_after`` on; see
-    :func:`~pregrasp.feasibility.kinematic_check.beyond_hope`)."""
+    :func:`~pregrasp.feasibility.kinematic_check.beyond_hope`). The perturbation walk, whose
+    candidates are many and cheap, uses ``walk_penetration_factor``: of its rows 3-5 mm in the
+    object after 40 iterations 4 of 906 passed later (of 656 accepted), against 1 of 95 seed
+    candidates, and the rows the walk keeps pressing into the object took a third of its time."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "IKConfig":

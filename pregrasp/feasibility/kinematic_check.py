@@ -84,9 +84,10 @@ def touches_environment(hand, placed: list, scene: SceneGeometry, cfg: IKConfig)
     return False
 
 
-def penetration_depth(hand, placed: list, scene: SceneGeometry) -> float:
+def penetration_depth(hand, placed: list, scene: SceneGeometry, enough_m: float = np.inf) -> float:
     """How deep (m, 0 when clear) the hand's links outside the fingertip pads, placed by the
-    coal transforms ``placed`` (one per link, world frame), reach into the object."""
+    coal transforms ``placed`` (one per link, world frame), reach into the object; the first
+    depth beyond ``enough_m`` is returned as soon as it is found."""
     col = hand.collision
     to = scene.placed_object
     d = 0.0
@@ -94,6 +95,8 @@ def penetration_depth(hand, placed: list, scene: SceneGeometry) -> float:
         for shape in col.contact_shapes[name]:
             for part in scene.object_parts:
                 d = min(d, placed_distance(shape, placed[i], part, to))
+                if -d > enough_m:
+                    return -d
     return -d
 
 
@@ -135,6 +138,6 @@ def beyond_hope(hand, q: np.ndarray, tip_error: np.ndarray, pad_angle: np.ndarra
             placed = [transform(T) for T in poses[i]]
             if environment and not on_contacts[i] and touches_environment(hand, placed, scene, cfg):
                 why[r] = "environment"
-            elif penetration and penetration_depth(hand, placed, scene) > deep:
+            elif penetration and penetration_depth(hand, placed, scene, deep) > deep:
                 why[r] = "object_penetration"
     return why.astype(str)
