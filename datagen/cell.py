@@ -142,7 +142,7 @@ class PreparedCell:
             late = done_its >= cfg.hopeless_after
             lost = np.full(len(rows), "", dtype=object)
             if late and not near.all():
-                lost[~near] = beyond_hope(self.hand, q[~near], err[~near], ang[~near], self.scene, cfg, done_its)
+                lost[~near] = beyond_hope(self.hand, q[~near], err[~near], self.scene, cfg, done_its)
             done = np.zeros(len(rows), bool)
             for i in range(len(rows)):
                 if near[i]:

@@ -157,7 +157,7 @@ def test_objects_rest_on_the_table_by_their_collision_parts():
 
 def test_rows_beyond_hope_are_named_by_their_first_hopeless_state(foam_brick_grasps):
     """The IK's early retirement (kinematic_check.beyond_hope): a certified grasp is never
-    beyond hope, nor is a turned pad; a far tip, a hand in an obstacle (first late stage only, and not
+    beyond hope; a far tip, a hand in an obstacle (first late stage only, and not
     once the tips are on their contacts) and a hand deep in the object (at its own stage) are."""
     from pregrasp.feasibility.kinematic_check import SceneGeometry, beyond_hope
     from pregrasp.hand.hand_geometry import Box
@@ -169,16 +169,13 @@ def test_rows_beyond_hope_are_named_by_their_first_hopeless_state(foam_brick_gra
     first, pen = cfg.hopeless_after, cfg.hopeless_penetration_after
     assert pen - first >= cfg.stage_iterations > 0  # the two tests fall on different stages
 
-    def why(qq, err=zero, ang=zero, geo=scene, its=first):
-        return str(beyond_hope(hand, qq, err, ang, geo, cfg, its)[0])
+    def why(qq, err=zero, geo=scene, its=first):
+        return str(beyond_hope(hand, qq, err, geo, cfg, its)[0])
 
     assert why(q) == "" and why(q, its=pen) == ""
     far = zero.copy()
     far[0, 2] = 1.2 * cfg.hopeless_tip_factor * cfg.tip_tolerance_m
     assert why(q, err=far) == "tip_error" and why(q, err=far, its=first - 1) == ""
-    turned = zero.copy()
-    turned[0, 4] = cfg.pad_angle_deg + 5.0
-    assert why(q, ang=turned) == ""  # pads turn back (the balls' seeds do)
     palm = hand.collision.link_poses(q)[0, hand.collision.links.index("palm")]
     blocked = SceneGeometry.build(list(scene.boxes) + [Box(pose=palm, half_extents_m=np.full(3, 0.02))],
                                   [v for v, _ in cell.obj.parts], scene.object_pose)

@@ -100,11 +100,11 @@ def penetration_depth(hand, placed: list, scene: SceneGeometry, enough_m: float 
     return -d
 
 
-def beyond_hope(hand, q: np.ndarray, tip_error: np.ndarray, pad_angle: np.ndarray, scene: SceneGeometry,
-                cfg: IKConfig, done_its: int) -> np.ndarray:
+def beyond_hope(hand, q: np.ndarray, tip_error: np.ndarray, scene: SceneGeometry, cfg: IKConfig,
+                done_its: int) -> np.ndarray:
     """Why each row of an IK batch is not worth more iterations after ``done_its`` of them, ""
-    where it is (configurations ``q`` (N, nq), tip errors (N, 5) m, pad angles (N, 5) deg;
-    returns (N,) str). From ``cfg.hopeless_after`` iterations on:
+    where it is (configurations ``q`` (N, nq), tip errors (N, 5) m; returns (N,) str). From
+    ``cfg.hopeless_after`` iterations on:
 
     - "tip_error": a fingertip farther than ``cfg.hopeless_tip_factor`` tip tolerances from its contact;
     - "environment" (at the first such stage only): a link in an obstacle while some fingertip
@@ -121,7 +121,7 @@ def beyond_hope(hand, q: np.ndarray, tip_error: np.ndarray, pad_angle: np.ndarra
     stay there (none of 662 passed), but a seed of the foam brick came back from there, so the
     object test waits for 40. A pad turned past ``cfg.pad_angle_deg`` is no reason: one of 1,676
     such rows passed later in that sample, but on the whole paper dataset giving them up lost
-    the only seed of eight cells, most of them balls (lemon, orange, baseball, tennis ball)."""
+    the only seed of five cells, all balls (lemon, orange, baseball, tennis ball twice)."""
     why = np.full(len(q), "", dtype=object)
     if done_its < cfg.hopeless_after:
         return why.astype(str)
