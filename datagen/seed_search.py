@@ -26,6 +26,7 @@ from datagen.cell import (
     clear_of_boxes,
 )
 from pregrasp.feasibility.hand_ik import PALM_GRASP_POINT, palm_pose_to_wrist_q, random_palm_rotations
+from pregrasp.hand.fingertip_kinematics import cross3
 
 
 def _seed_candidates(cell: PreparedCell, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -184,7 +185,7 @@ def _opposition_candidates(cell: PreparedCell, k: int, restarts: int = 4) -> tup
         s_axis = cell.to_world(-nt[None], vec=True)[0]  # thumb pushes along -n_t
         u_w = cell.to_world(u[None], vec=True)[0]
         made = 0
-        across = _cross(s_axis, u_w)
+        across = cross3(s_axis, u_w)
         centroid = c.mean(0)
         for _ in range(3 * restarts):
             if made == restarts:
@@ -198,7 +199,7 @@ def _opposition_candidates(cell: PreparedCell, k: int, restarts: int = 4) -> tup
             x = -u_w + 0.2 * rng.normal(size=3)  # index (+x on the palm) first, little last
             x -= (x @ y) * y
             x /= np.sqrt(x @ x)
-            R = np.array([x, y, _cross(x, y)]).T
+            R = np.array([x, y, cross3(x, y)]).T
             origin = centroid - R @ PALM_GRASP_POINT
             palm_pts = origin + PALM_PROBES @ R.T
             if not clear_of_boxes(palm_pts, cell.ctx.boxes, PALM_CLEARANCE_M).all():
@@ -215,12 +216,6 @@ def _opposition_candidates(cell: PreparedCell, k: int, restarts: int = 4) -> tup
     if not idx_out:
         return np.zeros((0, 5), np.int64), np.zeros((0, hand.nq)), np.zeros((0, 3))
     return np.array(idx_out), np.array(q_out), np.array(a_out)
-
-
-def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (np.cross costs ten times as much on single vectors, and
-    the contact-first sampler calls it per palm pose)."""
-    return np.array([u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]])
 
 
 def _distinct(a: np.ndarray, chosen: list[np.ndarray], min_angle_deg: float) -> bool:

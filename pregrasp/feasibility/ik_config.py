@@ -37,8 +37,8 @@ class IKConfig:
     (5 of 6 after the full 120 iterations, pads within 10 degrees)."""
     hopeless_after: int = 40
     """From this many iterations on, a row still farther than ``hopeless_tip_factor`` times the
-    tip tolerance from a contact, with a pad past ``pad_angle_deg`` or touching an obstacle, is
-    given up (:func:`~pregrasp.feasibility.kinematic_check.beyond_hope` says what was measured)."""
+    tip tolerance from a contact, or touching an obstacle (at the first such stage), is given up
+    (:func:`~pregrasp.feasibility.kinematic_check.beyond_hope` says what was measured)."""
     hopeless_tip_factor: float = 2.0
     hopeless_penetration_after: int = 40
     hopeless_penetration_factor: float = 2.5

@@ -111,6 +111,7 @@ class HandCollisionModel:
         self.kinematics = kinematics
         excl = {frozenset(p) for p in excluded_pairs}
         self.self_pairs = [(a, b) for a, b in combinations(self.links, 2) if frozenset((a, b)) not in excl]
+        self._link_index = {n: i for i, n in enumerate(self.links)}
 
     def link_poses(self, q: np.ndarray) -> np.ndarray:
         """(B, L, 4, 4) world <- link frames for the links in ``self.links``."""
@@ -126,12 +127,6 @@ class HandCollisionModel:
         idx = self._link_index
         return np.array([placed_distance(self.shapes[a], placed[idx[a]], self.shapes[b], placed[idx[b]])
                          for a, b in pairs])
-
-    @property
-    def _link_index(self) -> dict[str, int]:
-        if not hasattr(self, "_idx"):
-            self._idx = {n: i for i, n in enumerate(self.links)}
-        return self._idx
 
     def self_collisions(self, q: np.ndarray, margin_m: float = 0.0, poses: np.ndarray | None = None,
                         placed: list | None = None) -> list[tuple[str, str, float]]:
