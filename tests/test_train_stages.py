@@ -124,6 +124,16 @@ def test_add_an_object_and_retrain(tmp_path, hand):
     assert again["models"] == {k: {**v, "fit_s": again["models"][k]["fit_s"],
                                    "completions_per_s": again["models"][k]["completions_per_s"]}
                                for k, v in c1["models"].items()}
+    # the standalone evaluation, at the training run's own size, reproduces its figures
+    from train.cvae_stage import evaluate_generators
+
+    def rates(cf):  # without the timing
+        return {w: {**r, "by_mode": {m: {k: v for k, v in b.items() if k != "checks_per_s"}
+                                     for m, b in r["by_mode"].items()}} for w, r in cf.items()}
+
+    ev = evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again")
+    assert rates(ev["completion_feasibility"]) == rates(again["completion_feasibility"])
+    assert ev["completion_feasibility"]["seen"]["by_mode"]["both"]["grasps"] >= 1
     p2 = _tiny(["036_wood_block", "book"])
     d2, c2, s2 = _pipeline(p2, tmp_path)
     assert d2["skipped"] == ["036_wood_block__table__s1.000-1.000-1.000"]

@@ -25,6 +25,19 @@ def _cvae(args) -> int:
     return 0
 
 
+def _cvae_eval(args) -> int:
+    from pregrasp.io.atomic_write import write_json
+    from train.cvae_stage import evaluate_generators
+
+    m = evaluate_generators(_params(args), Path(args.dataset), Path(args.cvae), args.grasps_per_cell,
+                            args.max_grasps, params_path=args.params)
+    write_json(Path(args.out), m)
+    cf = m["completion_feasibility"]
+    print(f"cvae-eval: completion feasibility seen {cf['seen']['mean']}, unseen {cf['unseen']['mean']} "
+          f"({m['eval_s']} s) -> {args.out}")
+    return 0
+
+
 def _labels(args) -> int:
     from train.score_labels import run_score_labels
 
@@ -76,6 +89,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     common(q)
     q.add_argument("--dataset", default="data/datagen")
     q.set_defaults(func=_cvae)
+    q = s.add_parser("cvae-eval", help="completion feasibility of saved generators on a larger draw (to compare them)")
+    q.add_argument("--params", default="params.yaml")
+    q.add_argument("--profile", default=None, help="smoke | paper (default: params.yaml's 'profile')")
+    q.add_argument("--out", required=True, help="output JSON file")
+    q.add_argument("--dataset", default="data/datagen")
+    q.add_argument("--cvae", default="data/train/cvae")
+    q.add_argument("--grasps-per-cell", type=int, default=3, help="held-out grasps drawn per cell")
+    q.add_argument("--max-grasps", type=int, default=120, help="at most this many per split")
+    q.set_defaults(func=_cvae_eval)
     q = s.add_parser("labels", help="score labels from CVAE completions checked in context (resumes)")
     common(q)
     q.add_argument("--dataset", default="data/datagen")

@@ -23,6 +23,7 @@ from train.completion import CompletionCheck, dataset_cell, feasible_completions
 from train.cvae import MODES, CvaeConfig
 from train.fitting import make_trainer, save_checkpoint, seed_all
 from train.grasp_split import make_split
+from train.inference import load_generators
 from train.lit_cvae import LitCvae
 from train.object_clouds import ObjectBank
 from train.train_params import stage_hash, train_section
@@ -133,3 +134,27 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
     metrics["completion_eval_s"] = round(time.perf_counter() - t0, 2)
     write_json(out / "metrics.json", metrics)
     return metrics
+
+
+def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_per_cell: int | None = None,
+                        max_grasps: int | None = None, params_path=None, manifests_root=None) -> dict:
+    """Completion feasibility of the saved generators in ``cvae_dir`` on ``dataset_dir``'s hold-out
+    split: the split, check and seed of :func:`run_train_cvae`, with ``grasps_per_cell`` and
+    ``max_grasps`` (default: ``train.cvae``'s) in place of its evaluation size. The training run's
+    evaluation draws few conditions (28 unseen on the paper profile, each scoring about 0 or 1), so
+    two generators are better compared on a larger draw than on their own metrics."""
+    tc = train_section(params, params_path)
+    cc = dict(tc["cvae"])
+    if grasps_per_cell is not None:
+        cc["eval_grasps_per_cell"] = int(grasps_per_cell)
+    if max_grasps is not None:
+        cc["eval_max_grasps"] = int(max_grasps)
+    ds = load_dataset(dataset_dir)
+    models = {m: g.eval() for m, g in load_generators(params, Path(cvae_dir), ds.params_hash).items()}
+    split = make_split(ds, ObjectBank(params, manifests_root), int(tc["cloud_points"]),
+                       list(cc.get("holdout_objects") or []), float(cc["holdout_fraction"]), int(tc["seed"]))
+    t0 = time.perf_counter()
+    rates = completion_rates(models, ds, split, params, cc, int(tc["seed"]), manifests_root)
+    return {"completion_feasibility": rates, "eval_grasps_per_cell": int(cc["eval_grasps_per_cell"]),
+            "eval_max_grasps": int(cc.get("eval_max_grasps", 0)), "eval_s": round(time.perf_counter() - t0, 2),
+            "cvae_dir": str(cvae_dir), "dataset_params_hash": ds.params_hash}
