@@ -80,19 +80,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train the grasp generators and the score function (DVC stages)")
     s = p.add_subparsers(dest="train_command", required=True)
 
-    def common(q):
+    def common(q, out_help: str = "output folder"):
         q.add_argument("--params", default="params.yaml")
         q.add_argument("--profile", default=None, help="smoke | paper (default: params.yaml's 'profile')")
-        q.add_argument("--out", required=True, help="output folder")
+        q.add_argument("--out", required=True, help=out_help)
 
     q = s.add_parser("cvae", help="the three CVAE generators and their completion feasibility")
     common(q)
     q.add_argument("--dataset", default="data/datagen")
     q.set_defaults(func=_cvae)
     q = s.add_parser("cvae-eval", help="completion feasibility of saved generators on a larger draw (to compare them)")
-    q.add_argument("--params", default="params.yaml")
-    q.add_argument("--profile", default=None, help="smoke | paper (default: params.yaml's 'profile')")
-    q.add_argument("--out", required=True, help="output JSON file")
+    common(q, "output JSON file")
     q.add_argument("--dataset", default="data/datagen")
     q.add_argument("--cvae", default="data/train/cvae")
     q.add_argument("--grasps-per-cell", type=int, default=3, help="held-out grasps drawn per cell")

@@ -90,6 +90,12 @@ def sampling_rate(model, cloud: np.ndarray, batch: int = 256, n: int = 20) -> fl
     return batch * n / (time.perf_counter() - t)
 
 
+def _split(ds, params: dict, tc: dict, cc: dict, manifests_root=None):
+    """The generators' train / seen / unseen split of ``ds`` (``train.cvae`` hold-outs, seeded)."""
+    return make_split(ds, ObjectBank(params, manifests_root), int(tc["cloud_points"]),
+                      list(cc.get("holdout_objects") or []), float(cc["holdout_fraction"]), int(tc["seed"]))
+
+
 def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None, manifests_root=None,
                    progress: bool = True) -> dict:
     """Train the three generators and write checkpoints and ``metrics.json`` into ``out``."""
@@ -99,9 +105,7 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
     if len(ds) == 0:
         raise StageError("the dataset holds no grasps", path=Path(dataset_dir) / "dataset.json")
     phash = stage_hash(params, "cvae", upstream=ds.params_hash)
-    bank = ObjectBank(params, manifests_root)
-    split = make_split(ds, bank, int(tc["cloud_points"]), list(cc.get("holdout_objects") or []),
-                       float(cc["holdout_fraction"]), int(tc["seed"]))
+    split = _split(ds, params, tc, cc, manifests_root)
     train, seen = split.split == "train", split.split == "seen"
     if not train.any():
         raise StageError("no training grasps left after the hold-out split", path=params_path,
@@ -151,8 +155,7 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
         cc["eval_max_grasps"] = int(max_grasps)
     ds = load_dataset(dataset_dir)
     models = {m: g.eval() for m, g in load_generators(params, Path(cvae_dir), ds.params_hash).items()}
-    split = make_split(ds, ObjectBank(params, manifests_root), int(tc["cloud_points"]),
-                       list(cc.get("holdout_objects") or []), float(cc["holdout_fraction"]), int(tc["seed"]))
+    split = _split(ds, params, tc, cc, manifests_root)
     t0 = time.perf_counter()
     rates = completion_rates(models, ds, split, params, cc, int(tc["seed"]), manifests_root)
     return {"completion_feasibility": rates, "eval_grasps_per_cell": int(cc["eval_grasps_per_cell"]),
