@@ -70,6 +70,8 @@ train:
     relative: false       # predict offsets from the given fingers, not object-frame positions (measured: no gain)
     principal_frame: false   # complete in the cloud's principal frame (train/principal_frame.py; measured: no gain)
     rotation_augment: none   # none | z | so3: turn each training batch (train/rotations.py; so3 measured: worse)
+    contact_frame: true      # condition and predict in the frame at the given finger's contact (train/contact_frame.py)
+    object_code: true        # with it, also the object's encoding (else the depth map from the contact only)
     lr: 0.001
     batch: 64
     epochs: 40

@@ -22,6 +22,7 @@ from torch import nn
 
 from pregrasp.config_dict import config_from_dict
 from pregrasp.errors import ManifestError
+from train.contact_frame import GRID_FEATURES
 from train.point_ops import ball_query, gather
 from train.pointnet2 import EncoderConfig, PointNet2Encoder, mlp
 from train.rotations import ROTATION_KINDS
@@ -109,6 +110,13 @@ class CvaeConfig:
     30 epochs): 0.12 seen, 0.10 unseen; the one-finger generators stop fitting (28 mm fingertip
     error against 11 mm) and use their latent, and prior samples miss; off."""
 
+    contact_frame: bool = False
+    """Condition on, and predict in, the frame at the given finger's contact, with a depth map of
+    the object seen from there (see :mod:`train.contact_frame`)."""
+    object_code: bool = True
+    """With ``contact_frame``: also feed the object's PointNet++ encoding (else only the depth map
+    from the contact, :func:`train.contact_frame.depth_grid`)."""
+
     @classmethod
     def from_dict(cls, d: dict | None) -> "CvaeConfig":
         cfg = config_from_dict(cls, d, "train.cvae", strict=False)
@@ -127,7 +135,7 @@ class GraspCVAE(nn.Module):
         self.cfg = cfg
         self.n_out = int(n_out)
         self.encoder = PointNet2Encoder(enc, in_feat=0, use_xyz=True)
-        f = enc.out_dim
+        f = enc.out_dim + (GRID_FEATURES if cfg.contact_frame else 0)
         d = 3 * self.n_out
         self.posterior = mlp([f + 8 + d, *cfg.hidden, 2 * cfg.latent], last_relu=False)
         self.decoder = mlp([f + 8 + cfg.latent, *cfg.hidden, d], last_relu=False)
