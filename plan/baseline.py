@@ -53,13 +53,13 @@ def baseline_scene(scene, models: Models, params: dict, seed: int) -> PlanResult
     t_graph = time.perf_counter() - t0
     state = StaticContacts(final_pose=scene.object_pose.copy(), final_contacts=contacts,
                            final_active=np.array([True, True]))
-    mode, tips, feas, q = complete_in_scene(scene, models, state, int(pc["completions"]), seed, params,
-                                            int(pc["check_restarts"]))
+    mode, tips, feas, q, failures = complete_in_scene(scene, models, state, int(pc["completions"]), seed, params,
+                                                      int(pc["check_restarts"]))
     t_complete = time.perf_counter() - t0 - t_graph
     r_suc = float(feas.mean())
     out = PathOutcome(path=(k,), nodes=pair[None].copy(), path_score=float(g.s_c[k]), cost=0.0, r_suc=r_suc,
                       final_mode=mode, rollout=state, completions=tips, feasible=feas, hand_q=q,
-                      wall_s=time.perf_counter() - t0,
+                      wall_s=time.perf_counter() - t0, failures=failures,
                       contacts=None if mode is None else contact_mask(models.cvae[mode]))
     result = PlanResult(scenario=scene.manifest.id, seed=seed, success=r_suc > 0, r_suc=r_suc, n_path=1,
                         outcomes=[out],

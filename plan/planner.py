@@ -12,6 +12,7 @@ r_suc = feasible / completions on the first successful path; N_path = paths trie
 from __future__ import annotations
 
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -62,6 +63,7 @@ class PathOutcome:
     contacts: np.ndarray | None = None  # (5,) bool: the contacting fingers of the completions
     exploded: str | None = None  # the simulation error that ended this path (then no rollout)
     rejected: str | None = None  # why the trajectory failed the physical checks (then no completion)
+    failures: dict | None = None  # reason -> how many completions failed the check first there
 
 
 @dataclass
@@ -112,10 +114,12 @@ def final_mode(active: np.ndarray) -> str | None:
 
 
 def complete_in_scene(scene, models: Models, rollout, n: int, seed: int, params: dict, restarts: int):
-    """(mode, completions (n, 5, 3), feasible (n,), hand_q of the first feasible) at the final pose."""
+    """(mode, completions (n, 5, 3), feasible (n,), hand_q of the first feasible, failures) at the
+    final pose; ``failures`` counts the first test each infeasible completion failed
+    (:func:`datagen.grasp_check.check_grasps`'s reasons: spacing, wrench, tip_error, ...)."""
     mode = final_mode(rollout.final_active)
     if mode is None:
-        return None, None, np.zeros(n, bool), None
+        return None, None, np.zeros(n, bool), None, {}
     cloud = object_cloud(scene.obj.points, models.cloud_points, 0)
     c = rollout.final_contacts
     tips = complete(models.cvae[mode], cloud, c[None, 0], c[None, 1], n, seed)[0]
@@ -129,7 +133,8 @@ def complete_in_scene(scene, models: Models, rollout, n: int, seed: int, params:
                               models.library, CompletionCheck.from_dict(params["train"].get("completion_check")),
                               closure="any3")
     q = res.hand_q[int(np.argmax(res.feasible))] if res.feasible.any() else None
-    return mode, tips, res.feasible, q
+    failures = Counter(str(r) for r, ok in zip(res.reason, res.feasible) if not ok)
+    return mode, tips, res.feasible, q, dict(sorted(failures.items()))
 
 
 def hand_motion(scene, chosen: PathOutcome | None, pc: dict, tip_radius_m: float):
@@ -252,12 +257,12 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
             report(k, PathOutcome(**ident, cost=cost, r_suc=0.0, final_mode=None, controls=best, rollout=roll,
                                   wall_s=time.perf_counter() - tp, rejected=why))
             continue
-        mode, tips, feas, q = complete_in_scene(scene, models, roll, int(pc["completions"]), seed + k, params,
-                                                int(pc["check_restarts"]))
+        mode, tips, feas, q, failures = complete_in_scene(scene, models, roll, int(pc["completions"]), seed + k,
+                                                          params, int(pc["check_restarts"]))
         t_complete += time.perf_counter() - t1
         out = report(k, PathOutcome(**ident, cost=cost, r_suc=float(feas.mean()), final_mode=mode, controls=best,
                                     rollout=roll, completions=tips, feasible=feas, hand_q=q,
-                                    wall_s=time.perf_counter() - tp,
+                                    wall_s=time.perf_counter() - tp, failures=failures,
                                     contacts=None if mode is None else contact_mask(models.cvae[mode])))
         if out.r_suc > 0 and not result.success:
             result.success, result.r_suc, result.n_path = True, out.r_suc, k + 1

@@ -46,7 +46,8 @@ def metrics_of(result, params: dict) -> dict:
                    "mppi_cost": round(o.cost, 6) if np.isfinite(o.cost) else None,
                    "final_mode": o.final_mode, "r_suc": round(o.r_suc, 6), "wall_s": round(o.wall_s, 3),
                    **({"exploded": o.exploded} if o.exploded else {}),
-                   **({"rejected": o.rejected} if o.rejected else {})}
+                   **({"rejected": o.rejected} if o.rejected else {}),
+                   **({"completion_failures": o.failures} if o.failures else {})}
                   for o in result.outcomes],
         "score_variant": params["plan"]["score_variant"],
         "profile": params.get("profile"),

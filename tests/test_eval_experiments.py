@@ -297,6 +297,8 @@ def test_resume_real_baseline_runs(tmp_path):
     run = json.loads((tmp_path / "baseline" / "food_container" / "seed0" / "metrics.json").read_text())
     assert run["n_path"] == 1 and run["r_suc"] * params["plan"]["completions"] == pytest.approx(
         round(run["r_suc"] * params["plan"]["completions"]))
+    failed = round((1 - run["r_suc"]) * params["plan"]["completions"])  # each one's first failed test, counted
+    assert sum(run["paths"][0].get("completion_failures", {}).values()) == failed
     before = _snapshot(tmp_path)
     for p in (tmp_path / "baseline" / "food_container" / "seed1").iterdir():
         p.unlink()

@@ -52,7 +52,7 @@ class LitCvae(L.LightningModule):
         if self.net.cfg.contact_frame:  # the object's encoding, the grasp in its contact frame
             u, inv = torch.unique(idx, return_inverse=True)
             clouds = turn(self._into_frames(self.clouds[u], u))
-            feat, tips = self._contact_features(self.net.encode_clouds(clouds)[inv], clouds[inv], cond, tips)
+            feat, tips, _ = self._contact_features(self.net.encode_clouds(clouds)[inv], clouds[inv], cond, tips)
             cond = condition(tips[:, 0], tips[:, 1], self.mode)
         elif self.net.crops:
             feat = self.net.encode_crops(turn(self._into_frames(self.clouds[idx], idx)), cond)
@@ -111,13 +111,14 @@ class LitCvae(L.LightningModule):
                               c[:, 1] if self.mode == "both" else None)
 
     def _contact_features(self, feat: torch.Tensor, clouds: torch.Tensor, cond: torch.Tensor, x: torch.Tensor):
-        """(features (B, F + GRID_FEATURES + 3), points x (B, ..., 3) in the contact frames) for
-        object encodings (B, F + 3) of clouds (B, N, 3) and conditions (B, 6): the encoding, the
-        depth map from the contact, and a zero centre (positions are relative to the contact)."""
+        """(features (B, F + GRID_FEATURES + 3), points x (B, ..., 3) in the contact frames, the
+        frames (origin, R)) for object encodings (B, F + 3) of clouds (B, N, 3) and conditions
+        (B, 6): the encoding, the depth map from the contact, and a zero centre (positions are
+        relative to the contact)."""
         o, r = self._contact_frames(clouds, cond)
         grid = depth_grid(to_frame(clouds, o, r))
         code = feat[:, :-3] if self.net.cfg.object_code else torch.zeros_like(feat[:, :-3])
-        return torch.cat([code, grid, torch.zeros_like(feat[:, -3:])], -1), to_frame(x, o, r)
+        return torch.cat([code, grid, torch.zeros_like(feat[:, -3:])], -1), to_frame(x, o, r), (o, r)
 
     def _complete_in_contact_frames(self, cloud, thumb, index, n, generator):
         """:meth:`_complete` with ``contact_frame``: each condition completed in its own frame."""
@@ -127,10 +128,9 @@ class LitCvae(L.LightningModule):
             return out
         enc = self.net.encode_clouds(cloud[None])
         clouds = cloud[None].expand(len(cond), -1, -1)
-        feat, given_f = self._contact_features(enc.expand(len(cond), -1), clouds, cond,
-                                               torch.stack([thumb, index], 1))
+        feat, given_f, (o, r) = self._contact_features(enc.expand(len(cond), -1), clouds, cond,
+                                                       torch.stack([thumb, index], 1))
         y = self.net.sample(feat, condition(given_f[:, 0], given_f[:, 1], self.mode), n, generator)
-        o, r = self._contact_frames(clouds, cond)
         out[:, :, list(self.fingers)] = from_frame(y, o, r)
         return out
 
