@@ -10,7 +10,14 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from train.contact_frame import DEPTH_SCALE_M, GRID_CELL_M, GRID_CELLS, contact_frames, depth_grid  # noqa: E402
+from train.contact_frame import (  # noqa: E402
+    DEPTH_SCALE_M,
+    GRID_CELL_M,
+    GRID_CELLS,
+    contact_frames,
+    depth_grid,
+    principal_axis,
+)
 from train.lit_cvae import LitCvae  # noqa: E402
 from train.principal_frame import from_frame, to_frame  # noqa: E402
 from train.rotations import random_rotation  # noqa: E402
@@ -36,7 +43,7 @@ def _turned(x, rot, shift):
 def test_frame_sits_on_the_contact_and_looks_into_the_object():
     cloud = _box()
     thumb = torch.tensor([[0.10, 0.05, 0.0]])  # middle of the bottom face
-    o, r = contact_frames(cloud[None], thumb, None)
+    o, r = contact_frames(cloud[None], thumb, None, principal_axis(cloud[None]))
     assert torch.allclose(o, thumb)
     assert torch.allclose(r[0].T @ r[0], torch.eye(3), atol=1e-5)
     assert abs(float(torch.linalg.det(r[0])) - 1.0) < 1e-5
@@ -49,7 +56,7 @@ def test_frame_sits_on_the_contact_and_looks_into_the_object():
 def test_depth_grid_reads_the_thickness_under_each_cell():
     cloud = _box()
     thumb = torch.tensor([[0.10, 0.05, 0.0]])
-    o, r = contact_frames(cloud[None], thumb, None)
+    o, r = contact_frames(cloud[None], thumb, None, principal_axis(cloud[None]))
     g = depth_grid(to_frame(cloud[None], o, r))[0]
     cells = GRID_CELLS * GRID_CELLS
     deep, shallow, occupied = g[:cells], g[cells:2 * cells], g[2 * cells:]
@@ -71,13 +78,14 @@ def test_depth_grid_reads_the_thickness_under_each_cell():
 def test_frame_and_depth_map_turn_with_the_object():
     cloud = _box(seed=1)
     contact = cloud[:4]
-    o, r = contact_frames(cloud[None].expand(4, -1, -1), contact, None)
+    o, r = contact_frames(cloud[None].expand(4, -1, -1), contact, None, principal_axis(cloud[None]).expand(4, -1))
     g0 = depth_grid(to_frame(cloud[None].expand(4, -1, -1), o, r))
     for seed in range(3):
         rot = random_rotation("so3", torch.Generator().manual_seed(seed))
         shift = torch.tensor([0.3, -0.1, 0.2])
         moved = _turned(cloud, rot, shift)
-        o2, r2 = contact_frames(moved[None].expand(4, -1, -1), _turned(contact, rot, shift), None)
+        o2, r2 = contact_frames(moved[None].expand(4, -1, -1), _turned(contact, rot, shift), None,
+                                principal_axis(moved[None]).expand(4, -1))
         assert torch.allclose(to_frame(moved[None].expand(4, -1, -1), o2, r2),
                               to_frame(cloud[None].expand(4, -1, -1), o, r), atol=1e-4)
         assert torch.allclose(depth_grid(to_frame(moved[None].expand(4, -1, -1), o2, r2)), g0, atol=1e-4)
@@ -115,7 +123,7 @@ def test_training_in_contact_frames_learns_a_frame_relative_grasp():
     for k in range(64):
         c = k % 2
         i = int(g.integers(len(box)))
-        o, r = contact_frames(clouds[c][None], clouds[c][i][None], None)
+        o, r = contact_frames(clouds[c][None], clouds[c][i][None], None, principal_axis(clouds[c][None]))
         local = torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.03, 0.05], [0.02, 0.0, 0.05], [0.0, -0.02, 0.05],
                               [-0.02, 0.0, 0.05]])
         rows.append(from_frame(local[None], o, r)[0])

@@ -23,31 +23,35 @@ from __future__ import annotations
 
 import torch
 
-from train.point_ops import gather
+from train.point_ops import ball_query, gather
 from train.principal_frame import principal_frame
 
 NORMAL_NEIGHBOURS = 16
 
 
-def contact_frames(clouds: torch.Tensor, primary: torch.Tensor, secondary: torch.Tensor | None
-                   ) -> tuple[torch.Tensor, torch.Tensor]:
-    """(origin (B, 3), R (B, 3, 3)) for clouds (B, N, 3) and contacts ``primary`` (B, 3) (the
-    origin) and ``secondary`` (B, 3) or None (the second given finger): coordinates are
+def principal_axis(clouds: torch.Tensor) -> torch.Tensor:
+    """(U, 3) float64 the largest-spread axis of each cloud (U, N, 3), signed by its skew: what
+    :func:`contact_frames` takes x from with one finger given. One per distinct cloud; callers
+    index it per condition rather than decompose the same cloud once per grasp."""
+    return principal_frame(clouds[..., :3].double())[1][..., 0]
+
+
+def contact_frames(clouds: torch.Tensor, primary: torch.Tensor, secondary: torch.Tensor | None,
+                   axis: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(origin (B, 3), R (B, 3, 3)) for clouds (B, N, 3), contacts ``primary`` (B, 3) (the
+    origin) and ``secondary`` (B, 3) or None (the second given finger), and the clouds'
+    :func:`principal_axis` (B, 3) (used when ``secondary`` is None): coordinates are
     ``(x - origin) @ R`` (:func:`train.principal_frame.to_frame`); the columns of R are x, y and
     the inward normal."""
     xyz = clouds[..., :3].double()
     p = primary.double()
-    d = ((xyz - p[:, None]) ** 2).sum(-1)
-    nb = gather(xyz, torch.topk(d, min(NORMAL_NEIGHBOURS, xyz.shape[1]), dim=-1, largest=False).indices)
+    nb = gather(xyz, ball_query(xyz, p[:, None], float("inf"), NORMAL_NEIGHBOURS)[:, 0])  # the nearest
     c = nb - nb.mean(1, keepdim=True)
     _, vec = torch.linalg.eigh(c.transpose(1, 2) @ c)
     n = vec[..., 0]
     inward = ((xyz.mean(1) - p) * n).sum(-1, keepdim=True)
     n = torch.where(inward < 0, -n, n)
-    if secondary is not None:
-        x0 = secondary.double() - p
-    else:
-        x0 = principal_frame(xyz)[1][..., 0]
+    x0 = axis.double() if secondary is None else secondary.double() - p
     x = x0 - (x0 * n).sum(-1, keepdim=True) * n
     # a fixed perpendicular where the axis (nearly) is the normal: the basis vector least along n
     e = torch.eye(3, dtype=xyz.dtype)[n.abs().argmin(-1)]
@@ -71,7 +75,7 @@ def depth_grid(xyz_f: torch.Tensor) -> torch.Tensor:
     deepest and the shallowest point along the inward normal (/ DEPTH_SCALE_M) and whether any
     point falls there. The deepest point of the cell under a finger is where it meets the far
     side of the object: a 9 cm block and a 6 cm box read 0.9 and 0.6 whatever their frames."""
-    B, N, _ = xyz_f.shape
+    B = xyz_f.shape[0]
     half = GRID_CELLS * GRID_CELL_M / 2
     ij = torch.floor((xyz_f[..., :2] + half) / GRID_CELL_M).long()
     inside = ((ij >= 0) & (ij < GRID_CELLS)).all(-1)

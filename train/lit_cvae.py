@@ -5,7 +5,7 @@ from __future__ import annotations
 import lightning as L
 import torch
 
-from train.contact_frame import contact_frames, depth_grid
+from train.contact_frame import contact_frames, depth_grid, principal_axis
 from train.cvae import CvaeConfig, GraspCVAE, condition, predicted_fingers
 from train.pointnet2 import EncoderConfig
 from train.principal_frame import from_frame, principal_frame, to_frame
@@ -52,7 +52,8 @@ class LitCvae(L.LightningModule):
         if self.net.cfg.contact_frame:  # the object's encoding, the grasp in its contact frame
             u, inv = torch.unique(idx, return_inverse=True)
             clouds = turn(self._into_frames(self.clouds[u], u))
-            feat, tips, _ = self._contact_features(self.net.encode_clouds(clouds)[inv], clouds[inv], cond, tips)
+            feat, tips, _ = self._contact_features(self.net.encode_clouds(clouds)[inv], clouds[inv],
+                                                   principal_axis(clouds)[inv], cond, tips)
             cond = condition(tips[:, 0], tips[:, 1], self.mode)
         elif self.net.crops:
             feat = self.net.encode_crops(turn(self._into_frames(self.clouds[idx], idx)), cond)
@@ -103,19 +104,16 @@ class LitCvae(L.LightningModule):
         return torch.cat([cond.reshape(-1, 1, 2, 3).expand(-1, n, -1, -1),
                           torch.zeros(len(cond), n, 3, 3, dtype=cond.dtype)], dim=2).clone()
 
-    def _contact_frames(self, clouds: torch.Tensor, cond: torch.Tensor):
-        """Frames (origin (B, 3), R (B, 3, 3)) at the given fingers of conditions (B, 6) on clouds
-        (B, N, 3) (:func:`train.contact_frame.contact_frames`)."""
-        c = cond.reshape(-1, 2, 3)
-        return contact_frames(clouds, c[:, 1] if self.mode == "index" else c[:, 0],
-                              c[:, 1] if self.mode == "both" else None)
-
-    def _contact_features(self, feat: torch.Tensor, clouds: torch.Tensor, cond: torch.Tensor, x: torch.Tensor):
+    def _contact_features(self, feat: torch.Tensor, clouds: torch.Tensor, axis: torch.Tensor, cond: torch.Tensor,
+                          x: torch.Tensor):
         """(features (B, F + GRID_FEATURES + 3), points x (B, ..., 3) in the contact frames, the
-        frames (origin, R)) for object encodings (B, F + 3) of clouds (B, N, 3) and conditions
-        (B, 6): the encoding, the depth map from the contact, and a zero centre (positions are
-        relative to the contact)."""
-        o, r = self._contact_frames(clouds, cond)
+        frames (origin, R)) for object encodings (B, F + 3) of clouds (B, N, 3) with their
+        principal axes (B, 3) and conditions (B, 6): the encoding, the depth map from the contact
+        (:func:`train.contact_frame.contact_frames` at the given fingers), and a zero centre
+        (positions are relative to the contact)."""
+        c = cond.reshape(-1, 2, 3)
+        o, r = contact_frames(clouds, c[:, 1] if self.mode == "index" else c[:, 0],
+                              c[:, 1] if self.mode == "both" else None, axis)
         grid = depth_grid(to_frame(clouds, o, r))
         code = feat[:, :-3] if self.net.cfg.object_code else torch.zeros_like(feat[:, :-3])
         return torch.cat([code, grid, torch.zeros_like(feat[:, -3:])], -1), to_frame(x, o, r), (o, r)
@@ -128,7 +126,8 @@ class LitCvae(L.LightningModule):
             return out
         enc = self.net.encode_clouds(cloud[None])
         clouds = cloud[None].expand(len(cond), -1, -1)
-        feat, given_f, (o, r) = self._contact_features(enc.expand(len(cond), -1), clouds, cond,
+        feat, given_f, (o, r) = self._contact_features(enc.expand(len(cond), -1), clouds,
+                                                       principal_axis(cloud[None]).expand(len(cond), -1), cond,
                                                        torch.stack([thumb, index], 1))
         y = self.net.sample(feat, condition(given_f[:, 0], given_f[:, 1], self.mode), n, generator)
         out[:, :, list(self.fingers)] = from_frame(y, o, r)
