@@ -116,8 +116,43 @@ def _prior(args) -> int:
     return 0
 
 
+def _probe(args) -> int:
+    from tqdm import tqdm
+
+    from plan.pose_probe import ProbePose, probe_pose
+    from plan.scene import load_scene
+    from pregrasp.io.atomic_write import write_json
+    from pregrasp.params import resolve_params
+
+    probes = [ProbePose.parse(t) for t in (args.pose or ["start"])]  # bad poses fail before any work
+    params = resolve_params(args.params, args.profile)
+    scene = load_scene(args.scenario, params)
+    models = load_models(params, Path(args.models), Path(args.dataset))
+    rows = []
+    for pr in probes:
+        with tqdm(desc=f"{scene.manifest.id} {pr.label}", unit="pair", leave=False) as bar:
+            def tick(k, n, bar=bar):
+                bar.total = n
+                bar.update(1)
+
+            r = probe_pose(scene, models, pr, params, int(args.pairs), int(args.completions), int(args.seed), tick,
+                           seed_search=not args.no_seed_search)
+        rows.append(r)
+        ex = r["seed_search"]
+        print(f"{scene.manifest.id} {r['label']}: {r['feasible']} of {r['completions_checked']} completions feasible "
+              f"({r['pairs']} pairs, {r['pairs_with_a_feasible_completion']:.2f} of them with one; best pair r_suc "
+              f"{r['best_pair_r_suc']:.2f}); object {1e3 * r['environment_overlap_m']:.1f} mm into the environment; "
+              f"first failures {r['failures']}"
+              + ("" if ex is None else f"; seed search: {ex['found']} certified grasps in {ex['candidates']} tried"),
+              flush=True)
+    write_json(args.out, {"scenario": scene.manifest.id, "seed": int(args.seed), "completions": int(args.completions),
+                          "poses": rows})
+    print(f"-> {args.out}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    """Adds ``plan`` and ``plan-stage``."""
+    """Adds ``plan``, ``plan-stage``, ``plan-prior`` and ``plan-probe``."""
     q = sub.add_parser("plan-stage", help="the DVC 'plan' stage: every scenario x seed of the profile (resumes)")
     q.add_argument("--out", required=True)
     q.add_argument("--params", default="params.yaml")
@@ -152,6 +187,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--models", default="data/train", help="folder with cvae/")
     r.add_argument("--dataset", default="data/datagen")
     r.set_defaults(func=_prior)
+    b = sub.add_parser("plan-probe", help="put the object at hand-made poses and check whether grasps complete there "
+                                          "(is the completion or the search short?)")
+    b.add_argument("--scenario", required=True, help="a name in manifests/scenarios or a path to a .yaml")
+    b.add_argument("--pose", action="append", default=None,
+                   help="LABEL[:dx,dy,dz[:rx,ry,rz[:px,py,pz]]]: move (m, world), turn (deg, roll pitch yaw) about a "
+                        "pivot (m, world; default the object's origin); repeat for several (default: start)")
+    b.add_argument("--pairs", type=int, default=30, help="thumb-index pairs sampled on the exposed surface per pose")
+    b.add_argument("--completions", type=int, default=20, help="generator samples per pair (plan.completions)")
+    b.add_argument("--no-seed-search", action="store_true",
+                   help="skip the datagen seed search for any certified grasp at each pose")
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--out", required=True, help="a .json file")
+    b.add_argument("--params", default="params.yaml")
+    b.add_argument("--profile", default=None)
+    b.add_argument("--models", default="data/train", help="folder with cvae/, score/ and the label sets")
+    b.add_argument("--dataset", default="data/datagen")
+    b.set_defaults(func=_probe)
 
 
 __all__ = ["register"]

@@ -6,6 +6,16 @@ or lost rollouts, which are an order of magnitude above the score differences): 
 few hundredths between rollouts, and exp(-5 x 0.03) weighs the worst rollout almost like the best,
 so the unnormalised update hardly moves the sampling distribution.
 
+Exploration noise has two parts. White noise (``noise_m``) on every knot jitters the target
+around the mean; interpolated over a stage it averages out, so it barely drags an object: a
+finger ends the stage about ``noise_m`` from where the mean sends it. A drag (``drag_m``) is one
+random offset per stage and finger that grows linearly over the knots (0 at the stage's start,
+all of it at the last knot), a consistent push or pull in one direction, like the low-frequency
+(coloured) noise of iCEM (Pinneri et al. 2020). Measured on the spice rack: the bottle tips only
+when the index finger's target ends about 10 cm forward and 8 cm down from its contact on the top
+(the pad then drags the top out, 25-30 degrees within one 50-step stage), three white-noise
+standard deviations from the mean.
+
 Objective (paper Eq. 3, a cost to minimise): minus the mean score over the stages, each scored by
 f_theta at the object pose at the start of the stage (environment distance and occlusion
 recomputed there), plus the score of the final contacts at the final pose (our addition: the
@@ -34,6 +44,9 @@ class MppiConfig:
     noise_m: float = 0.03
     bary_noise: float = 0.7
     press_m: float = 0.04
+    drag_m: float = 0.0
+    """Standard deviation (m, per axis, world frame) of the ramped drag added to each stage's
+    knots per finger (module docstring); 0: white knot noise only."""
     lost_penalty: float = 0.5
     speed_penalty: float = 0.0  # per m/s of final object speed
     mode_learning_rate: float = 0.5
@@ -51,17 +64,23 @@ def _softmax(x: np.ndarray, axis=-1) -> np.ndarray:
 
 def rollout_costs(rollouts, score_fn, scene, cfg: MppiConfig) -> np.ndarray:
     """Cost per rollout (see the module docstring); the clouds of every stage start and end of
-    every rollout are encoded in one batch."""
+    every rollout are encoded in one batch, each distinct object pose once (the encoding depends
+    on the pose only; the first stage of every rollout starts at the scene's initial pose)."""
     obj = scene.obj
     bp, bh = scene.box_poses, scene.box_half_extents
-    clouds, conds, poses, owner = [], [], [], []
+    clouds, which, conds, poses, owner = [], [], [], [], []
+    seen: dict[bytes, int] = {}  # pose -> its cloud: every rollout starts its first stage at the same pose
     for r_i, r in enumerate(rollouts):
         for T, c in [*zip(r.stage_poses, r.stage_contacts), (r.final_pose, r.final_contacts)]:
-            clouds.append(score_fn.cloud(obj.points, T, bp, bh))
+            key = np.ascontiguousarray(T, dtype=np.float64).tobytes()
+            if key not in seen:
+                seen[key] = len(clouds)
+                clouds.append(score_fn.cloud(obj.points, T, bp, bh))
+            which.append(seen[key])
             conds.append(c.reshape(6))
             poses.append(T)
             owner.append(r_i)
-    feat = score_fn.features(np.stack(clouds))
+    feat = score_fn.features(np.stack(clouds))[np.asarray(which)]
     s = score_fn.scores(feat, np.stack(conds), poses=np.stack(poses))
     owner = np.asarray(owner)
     mean = np.array([s[owner == i].mean() for i in range(len(rollouts))])
@@ -91,6 +110,15 @@ def _run(sim: PathSimulator, c: Controls):
         return None
 
 
+def drag_noise(rng: np.random.Generator, samples: int, stages: int, knots: int, std_m: float) -> np.ndarray:
+    """Ramped drags (samples, stages, 2, knots, 3) metres: per sample, stage and finger one offset
+    ~ N(0, std_m^2 I) scaled by k / (knots - 1) at knot k: none at the stage's first knot, all of it
+    at the last (a single knot takes all of it)."""
+    d = std_m * rng.normal(size=(samples, stages, 2, 1, 3))
+    ramp = np.linspace(0.0, 1.0, knots) if knots > 1 else np.ones(1)
+    return d * ramp[:, None]
+
+
 def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, rng: np.random.Generator):
     """MPPI on one path; returns (best controls, best cost, cost history per iteration (I, S))."""
     N = len(sim.pairs)
@@ -103,6 +131,8 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
     for _ in range(cfg.iterations):
         S = cfg.samples
         kn = mean_knots[None] + cfg.noise_m * rng.normal(size=(S, *mean_knots.shape))
+        if cfg.drag_m > 0:
+            kn = kn + drag_noise(rng, S, N, knots, cfg.drag_m)
         lg = mean_logits[None] + cfg.bary_noise * rng.normal(size=(S, *mean_logits.shape))
         modes = np.stack([[rng.choice(3, p=mode_p[i]) for i in range(N)] for _ in range(S)])
         ctrls, valid = [], []
@@ -130,4 +160,4 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
     return best, best_cost, np.asarray(history)
 
 
-__all__ = ["MODE_ACTIVE", "MppiConfig", "optimize", "rollout_costs", "rollout_weights"]
+__all__ = ["MODE_ACTIVE", "MppiConfig", "drag_noise", "optimize", "rollout_costs", "rollout_weights"]

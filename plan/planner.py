@@ -117,16 +117,23 @@ def complete_in_scene(scene, models: Models, rollout, n: int, seed: int, params:
     """(mode, completions (n, 5, 3), feasible (n,), hand_q of the first feasible, failures) at the
     final pose; ``failures`` counts the first test each infeasible completion failed
     (:func:`datagen.grasp_check.check_grasps`'s reasons: spacing, wrench, tip_error, ...)."""
-    mode = final_mode(rollout.final_active)
+    return complete_at(scene, models, rollout.final_contacts, rollout.final_active, rollout.final_pose, n, seed,
+                       params, restarts)
+
+
+def complete_at(scene, models: Models, contacts: np.ndarray, active: np.ndarray, pose: np.ndarray, n: int, seed: int,
+                params: dict, restarts: int):
+    """:func:`complete_in_scene` for thumb and index ``contacts`` (2, 3) object frame, ``active``
+    (2,) bool, with the object at ``pose`` (4, 4) among the scene's boxes."""
+    mode = final_mode(np.asarray(active, bool))
     if mode is None:
         return None, None, np.zeros(n, bool), None, {}
     cloud = object_cloud(scene.obj.points, models.cloud_points, 0)
-    c = rollout.final_contacts
+    c = np.asarray(contacts)
     tips = complete(models.cvae[mode], cloud, c[None, 0], c[None, 1], n, seed)[0]
     act = np.broadcast_to(contact_mask(models.cvae[mode]), (n, 5))
     tips = np.where(act[..., None], tips, 0.0)
-    geom = ContextGeometry(context_id=f"scene:{scene.manifest.id}", object_pose=rollout.final_pose,
-                           boxes=scene.boxes)
+    geom = ContextGeometry(context_id=f"scene:{scene.manifest.id}", object_pose=pose, boxes=scene.boxes)
     cell = PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom,
                         contact_rule=str(params["plan"].get("contact_rule", "distance")))
     res = certify_completions(cell, tips, act, np.broadcast_to(given_fingers(mode), (n, 5)), restarts, seed,

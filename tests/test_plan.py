@@ -402,6 +402,61 @@ def test_mppi_cost_charges_lost_stages_and_final_speed():
     np.testing.assert_allclose(J, [-0.6, -0.1, -0.2])
 
 
+def test_mppi_cost_encodes_each_distinct_pose_once_with_the_same_costs():
+    import types
+
+    import torch
+
+    from plan.mppi import MppiConfig, rollout_costs
+    from plan.rollout import Rollout
+
+    class Fn:
+        encoded = 0
+
+        def cloud(self, pts, T, bp, bh):
+            return np.full((4, 4), T[0, 3])
+
+        def features(self, clouds):
+            Fn.encoded += len(clouds)
+            return torch.as_tensor(np.asarray(clouds)[:, :1, 0])
+
+        def scores(self, feat, conds, poses=None):
+            return feat[:, 0].double().numpy() + conds[:, 0]
+
+    def shifted(x):
+        T = np.eye(4)
+        T[0, 3] = x
+        return T
+
+    def roll(mid, end, c):
+        return Rollout(stage_poses=np.stack([np.eye(4), shifted(mid)]), stage_contacts=np.full((2, 2, 3), c),
+                       final_pose=shifted(end), final_contacts=np.full((2, 3), c), final_active=np.ones(2, bool),
+                       lost=0)
+
+    scene = types.SimpleNamespace(obj=types.SimpleNamespace(points=np.zeros((4, 3))), box_poses=np.zeros((0, 4, 4)),
+                                  box_half_extents=np.zeros((0, 3)))
+    rolls = [roll(0.1, 0.2, 0.0), roll(0.1, 0.3, 1.0), roll(0.4, 0.4, 2.0)]
+    J = rollout_costs(rolls, Fn(), scene, MppiConfig(lost_penalty=0.5, speed_penalty=0.0))
+    # score of a state = its pose's x shift + the condition's first number; cost = -mean over 3 states
+    np.testing.assert_allclose(J, [-(0.0 + 0.1 + 0.2) / 3, -(0.0 + 0.1 + 0.3) / 3 - 1.0, -(0.0 + 0.4 + 0.4) / 3 - 2.0],
+                               rtol=1e-6)
+    assert Fn.encoded == 5  # identity, 0.1, 0.2, 0.3, 0.4: not 9
+
+
+def test_drag_noise_is_one_ramped_offset_per_stage_and_finger():
+    from plan.mppi import drag_noise
+
+    d = drag_noise(np.random.default_rng(0), 200, 2, 7, 0.08)
+    assert d.shape == (200, 2, 2, 7, 3)
+    np.testing.assert_allclose(d[..., 0, :], 0.0)  # none at the stage's first knot
+    np.testing.assert_allclose(d[..., 3, :], d[..., 6, :] / 2)  # a straight ramp to the last knot
+    last = d[..., -1, :].reshape(-1, 3)
+    assert 0.07 < last.std() < 0.09  # the drag's spread at the last knot is drag_m
+    # independent between stages and fingers
+    assert abs(np.corrcoef(d[:, 0, 0, -1, 0], d[:, 1, 0, -1, 0])[0, 1]) < 0.2
+    assert abs(np.corrcoef(d[:, 0, 0, -1, 0], d[:, 0, 1, -1, 0])[0, 1]) < 0.2
+
+
 def test_fingertip_speed_cap_holds_a_tip_pushed_at_a_far_target(world):
     from plan.fingertip_world import FingertipConfig, FingertipWorld
 

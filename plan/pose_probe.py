@@ -1,0 +1,158 @@
+"""``pregrasp plan-probe``: could the grasp be completed if the object were already moved?
+
+The planner's last step completes a grasp from the final thumb and index contacts. When a scene
+never succeeds, the question is whether the search (MPPI, the score) or the completion is short.
+The probe answers the second half without any search: the object is put by hand at given poses
+(a translation, and a rotation about a pivot), thumb-index pairs are sampled on the surface left
+exposed there, and each pair's completions go through the planner's own completion check
+(:func:`plan.planner.complete_at`). A pose where no pair completes is no target for any search.
+
+Beside it, the datagen seed search (:func:`datagen.seed_search.find_seeds`, contact-first
+sampling and the full certification) looks for any certified five-finger grasp of the object at
+the pose, with no thumb or index given: where it finds one and the completions find none, the
+generator is short; where neither finds one, the hand (or the pose) is.
+
+A probe pose says nothing about whether the fingertips could bring the object there; its overlap
+with the environment (how deep the moved object sits in a box) is reported beside it, so that a
+pose inside the shelf is not mistaken for an option.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from datagen.cell import CONTACT_CLEARANCE_M, MIN_CONTACT_SPACING_M, clear_of_boxes
+from pregrasp.errors import PregraspError
+from pregrasp.manifest.scenario_manifest import rpy_matrix
+
+OPPOSED_DOT = -0.3
+"""Thumb and index normals whose dot product is at most this face each other enough to pinch."""
+
+
+@dataclass(frozen=True)
+class ProbePose:
+    """A hand-made object pose: the scene's start pose turned by ``rotation_deg`` (roll, pitch,
+    yaw about the world axes, as a scenario's ``rpy_deg``) about ``pivot_m`` (world, metres;
+    None: the object's origin), then moved by ``translation_m`` (world, metres)."""
+
+    label: str
+    translation_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    pivot_m: tuple[float, float, float] | None = None
+
+    @classmethod
+    def parse(cls, text: str) -> "ProbePose":
+        """``LABEL[:dx,dy,dz[:rx,ry,rz[:px,py,pz]]]`` (metres, degrees, metres), e.g.
+        ``tipped:0,0,0:30,0,0:0,-0.041,0``."""
+        parts = str(text).split(":")
+        if not parts[0] or len(parts) > 4:
+            raise PregraspError(f"{text!r}: expected LABEL[:dx,dy,dz[:rx,ry,rz[:px,py,pz]]]", field="--pose")
+        vecs = []
+        for name, part in zip(("translation", "rotation", "pivot"), parts[1:]):
+            try:
+                v = tuple(float(x) for x in part.split(","))
+            except ValueError:
+                v = ()
+            if len(v) != 3 or not np.isfinite(v).all():
+                raise PregraspError(f"{text!r}: the {name} must be three numbers, got {part!r}", field="--pose")
+            vecs.append(v)
+        kw = dict(zip(("translation_m", "rotation_deg", "pivot_m"), vecs))
+        return cls(label=parts[0], **kw)
+
+    def pose(self, start: np.ndarray) -> np.ndarray:
+        """(4, 4) object -> world: ``start`` (4, 4) turned about the pivot, then moved."""
+        R = rpy_matrix(self.rotation_deg)
+        pivot = start[:3, 3] if self.pivot_m is None else np.asarray(self.pivot_m, float)
+        T = np.eye(4)
+        T[:3, :3] = R @ start[:3, :3]
+        T[:3, 3] = R @ (start[:3, 3] - pivot) + pivot + np.asarray(self.translation_m, float)
+        return T
+
+
+def environment_overlap_m(scene, pose: np.ndarray) -> float:
+    """How deep (m, >= 0) the object at ``pose`` sits inside the scene's deepest box."""
+    from pregrasp.hand.hand_geometry import convex_from_points, signed_distance
+
+    deepest = 0.0
+    for b in scene.boxes:
+        for pv, _ in scene.obj.parts:
+            deepest = max(deepest, -signed_distance(convex_from_points(pv), pose, b.shape(), b.pose))
+    return float(deepest)
+
+
+def exposed_pairs(points: np.ndarray, normals: np.ndarray, pose: np.ndarray, boxes, n: int, reach_m: float,
+                  rng: np.random.Generator) -> np.ndarray:
+    """Up to ``n`` thumb-index pairs (n', 2, 3), object frame, on surface samples (M, 3) with
+    outward normals (M, 3) that are clear of ``boxes`` with the object at ``pose`` (the datagen
+    rule, :func:`datagen.cell.clear_of_boxes`): the thumb anywhere exposed, the index on an exposed
+    point facing it (normals' dot <= :data:`OPPOSED_DOT`) between the contact spacing and
+    ``reach_m`` away."""
+    pw = points @ pose[:3, :3].T + pose[:3, 3]
+    idx = np.flatnonzero(clear_of_boxes(pw, boxes, CONTACT_CLEARANCE_M))
+    out = []
+    if len(idx) == 0:
+        return np.zeros((0, 2, 3))
+    for i in rng.choice(idx, size=n):
+        d = np.linalg.norm(points[idx] - points[i], axis=1)
+        cand = idx[(d > MIN_CONTACT_SPACING_M) & (d <= reach_m) & (normals[idx] @ normals[i] <= OPPOSED_DOT)]
+        if len(cand):
+            out.append(np.stack([points[i], points[rng.choice(cand)]]))
+    return np.stack(out) if out else np.zeros((0, 2, 3))
+
+
+def grasps_exist(scene, pose: np.ndarray, params: dict, seed: int, n_seeds: int = 3) -> dict:
+    """The datagen seed search for up to ``n_seeds`` certified grasps of the scene's object at
+    ``pose`` (4, 4) among its boxes: {"found", "candidates", "stats"} (the search's reject counts)."""
+    from datagen.cell import PreparedCell
+    from datagen.contexts import ContextGeometry
+    from datagen.seed_search import find_seeds
+
+    dg = params.get("datagen", {})
+    geom = ContextGeometry(context_id=f"scene:{scene.manifest.id}", object_pose=pose, boxes=scene.boxes)
+    cell = PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom)
+    found, tried = find_seeds(cell, n_seeds, max_rounds=int(dg.get("seed_rounds", 90)))
+    return {"found": len(found), "candidates": int(tried), "stats": {k: int(v) for k, v in sorted(cell.stats.items())}}
+
+
+def probe_pose(scene, models, probe: ProbePose, params: dict, pairs: int, completions: int, seed: int,
+               progress=None, seed_search: bool = True) -> dict:
+    """One probe pose's figures: the pairs sampled, completions checked and feasible, the share
+    of pairs with at least one feasible completion, the best pair's r_suc, the first failed test
+    per infeasible completion, the moved object's overlap with the environment, and (with
+    ``seed_search``) what :func:`grasps_exist` finds there."""
+    from datagen.cell import SURFACE_SAMPLES
+    from plan.planner import complete_at
+    from pregrasp.geometry.point_cloud import surface_points
+
+    T = probe.pose(scene.object_pose)
+    pts, nrm = surface_points(scene.obj.mesh, SURFACE_SAMPLES, seed)
+    reach = float(models.reach[0, 1]) if models.reach is not None else 0.12
+    rng = np.random.default_rng(seed)
+    P = exposed_pairs(pts, nrm, T, scene.boxes, pairs, reach, rng)
+    fails: Counter = Counter()
+    rates = []
+    restarts = int(params["plan"]["check_restarts"])
+    for k, c in enumerate(P):
+        # one seed for every pair: the check's surface samples come from it (a contact on an edge
+        # can land on the neighbouring face under another sample set), so all pairs see one surface
+        _, _, feas, _, why = complete_at(scene, models, c, np.ones(2, bool), T, completions, seed, params, restarts)
+        rates.append(float(feas.mean()))
+        fails.update(why)
+        if progress:
+            progress(k, len(P))
+    rates = np.asarray(rates)
+    exist = grasps_exist(scene, T, params, seed) if seed_search else None
+    return {"label": probe.label, "translation_m": list(probe.translation_m),
+            "rotation_deg": list(probe.rotation_deg), "pivot_m": None if probe.pivot_m is None else list(probe.pivot_m),
+            "environment_overlap_m": round(environment_overlap_m(scene, T), 5), "pairs": int(len(P)),
+            "completions_checked": int(len(P) * completions), "feasible": int(round(rates.sum() * completions)),
+            "feasible_rate": float(rates.mean()) if len(rates) else 0.0,
+            "pairs_with_a_feasible_completion": float((rates > 0).mean()) if len(rates) else 0.0,
+            "best_pair_r_suc": float(rates.max()) if len(rates) else 0.0, "failures": dict(sorted(fails.items())),
+            "seed_search": exist}
+
+
+__all__ = ["ProbePose", "environment_overlap_m", "exposed_pairs", "grasps_exist", "probe_pose"]

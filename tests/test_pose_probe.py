@@ -1,0 +1,117 @@
+"""The pose probe (plan.pose_probe): hand-made object poses and the completion check there."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from plan.pose_probe import ProbePose, environment_overlap_m, exposed_pairs  # noqa: E402
+from pregrasp.errors import PregraspError  # noqa: E402
+
+
+def test_probe_pose_parses_moves_and_turns_about_its_pivot():
+    p = ProbePose.parse("tipped:0,0,0.01:90,0,0:0,-0.05,0")
+    assert p.label == "tipped" and p.translation_m == (0.0, 0.0, 0.01) and p.pivot_m == (0.0, -0.05, 0.0)
+    start = np.eye(4)
+    start[:3, 3] = [0.0, 0.0, 0.1]
+    T = p.pose(start)
+    # a quarter turn about the world x axis through (0, -0.05, 0): (0, 0, 0.1) -> (0, -0.15, 0.05), then up 1 cm
+    np.testing.assert_allclose(T[:3, 3], [0.0, -0.15, 0.06], atol=1e-12)
+    np.testing.assert_allclose(T[:3, :3] @ [0, 0, 1], [0, -1, 0], atol=1e-12)
+    assert ProbePose.parse("start").pose(start) == pytest.approx(start)
+    np.testing.assert_allclose(ProbePose.parse("up:0,0,0.02").pose(start)[:3, 3], [0, 0, 0.12])
+
+
+@pytest.mark.parametrize("text", ["", ":0,0,0", "a:0,0", "a:0,0,x", "a:0,0,0:1,2,3:4,5,6:7,8,9", "a:0,0,nan"])
+def test_probe_pose_rejects_malformed_text_naming_the_option(text):
+    with pytest.raises(PregraspError, match="--pose"):
+        ProbePose.parse(text)
+
+
+def _food_container():
+    from plan.scene import load_scene
+    from pregrasp.params import resolve_params
+
+    return load_scene("food_container", resolve_params("params.yaml", "smoke"))
+
+
+def test_exposed_pairs_avoid_the_table_and_oppose_within_reach():
+    from pregrasp.geometry.point_cloud import surface_points
+
+    scene = _food_container()
+    pts, nrm = surface_points(scene.obj.mesh, 4000, 0)
+    # lying on the table the 20 x 40 x 10 cm box has no opposed faces within 12 cm a pad can reach
+    assert len(exposed_pairs(pts, nrm, scene.object_pose, scene.boxes, 200, 0.12, np.random.default_rng(0))) == 0
+    P = exposed_pairs(pts, nrm, scene.object_pose, scene.boxes, 200, 0.25, np.random.default_rng(0))
+    assert len(P) > 50
+    T = scene.object_pose
+    world = P @ T[:3, :3].T + T[:3, 3]
+    assert world[..., 2].min() > 0.005  # nothing on the face lying on the table (its top at z = 0)
+    gap = np.linalg.norm(P[:, 0] - P[:, 1], axis=1)
+    assert gap.min() > 0.012 and gap.max() <= 0.25
+    # lifted off the table, its bottom opposes its top 10 cm away
+    up = ProbePose.parse("up:0,0,0.05").pose(T)
+    Pu = exposed_pairs(pts, nrm, up, scene.boxes, 200, 0.12, np.random.default_rng(0))
+    assert len(Pu) > 50 and ((Pu @ up[:3, :3].T + up[:3, 3])[..., 2] < 0.055).any()
+
+
+def test_environment_overlap_is_how_deep_the_moved_object_sits_in_a_box():
+    scene = _food_container()
+    assert environment_overlap_m(scene, scene.object_pose) < 1e-3
+    sunk = ProbePose.parse("sunk:0,0,-0.03").pose(scene.object_pose)
+    assert environment_overlap_m(scene, sunk) == pytest.approx(0.03, abs=2e-3)
+
+
+class _OneGrasp:
+    """A generator of the 'both' mode that completes every condition with one fixed grasp."""
+
+    mode = "both"
+
+    def __init__(self, tips):
+        self.tips = torch.as_tensor(np.asarray(tips, float))
+
+    def complete(self, cloud, thumb, index, n, generator=None):
+        return self.tips[None, None].expand(len(thumb), n, -1, -1)
+
+
+def test_probe_completes_a_certified_grasp_where_it_was_certified_and_not_sunk_into_the_table(foam_brick_grasps):
+    from datagen.grasp_library import GraspLibrary
+    from datagen.stage import cell_seed as seed_of
+    from plan.planner import Models
+    from plan.pose_probe import probe_pose
+    from plan.scene import load_scene
+    from pregrasp.params import resolve_params
+
+    cell, batch = foam_brick_grasps
+    cell_seed = seed_of(0, "061_foam_brick__table__s1.000-1.000-1.000")
+    params = resolve_params("params.yaml", "smoke")
+    scene = load_scene("sanity_foam_brick", params)
+    scene = dataclasses.replace(scene, object_pose=cell.T, boxes=list(cell.ctx.boxes))  # the grasp's own context
+    library = GraspLibrary(batch.contacts, batch.hand_q, np.repeat(cell.T[None], len(batch), 0))  # IK warm starts
+    models = Models(score=None, cvae={"both": _OneGrasp(batch.contacts[0])}, library=library, cloud_points=64)
+    # the grasps' own surface samples (the cell's seed): a contact of theirs near an edge of the brick
+    # lands on the neighbouring face under another sample set
+    there = probe_pose(scene, models, ProbePose.parse("start"), params, pairs=3, completions=2, seed=cell_seed)
+    assert there["pairs"] == 3 and there["completions_checked"] == 6
+    assert there["feasible"] >= 4 and there["best_pair_r_suc"] == 1.0, there["failures"]
+    assert there["seed_search"]["found"] >= 1  # the brick standing free is graspable without any given finger
+    sunk = probe_pose(scene, models, ProbePose.parse("sunk:0,0,-0.02"), params, pairs=3, completions=2, seed=cell_seed)
+    assert sunk["environment_overlap_m"] == pytest.approx(0.02, abs=2e-3)
+    assert sunk["feasible"] == 0 and sum(sunk["failures"].values()) == 6
+
+
+def test_probe_command_rejects_a_bad_pose_in_one_line_and_writes_nothing(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "probe.json"
+    r = subprocess.run([sys.executable, "-m", "pregrasp.cli.main", "plan-probe", "--scenario", "spice_rack",
+                        "--pose", "fwd:0,-0.1", "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode != 0
+    lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and "--pose" in lines[0] and "translation" in lines[0], r.stderr
+    assert not out.exists()
