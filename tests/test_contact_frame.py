@@ -75,6 +75,23 @@ def test_depth_grid_reads_the_thickness_under_each_cell():
     assert beyond.sum() == 2 and not occ[:, beyond].any()  # nothing beyond the sides
 
 
+def test_a_coarser_depth_map_sees_the_box_end_the_finer_one_does_not():
+    cloud = _box()
+    thumb = torch.tensor([[0.10, 0.05, 0.0]])  # the middle of the 20 cm face
+    o, r = contact_frames(cloud[None], thumb, None, principal_axis(cloud[None]))
+    local = to_frame(cloud[None], o, r)
+    cells = GRID_CELLS * GRID_CELLS
+    fine = depth_grid(local, GRID_CELL_M)[0, 2 * cells:].reshape(GRID_CELLS, GRID_CELLS) > 0
+    coarse = depth_grid(local, 2 * GRID_CELL_M)[0, 2 * cells:].reshape(GRID_CELLS, GRID_CELLS) > 0
+    # rows run along the frame's x, the principal axis, the box's 20 cm side: the 17.5 cm fine map
+    # is full along it, the 35 cm coarse map's end rows (beyond 12.5 cm from the middle) hold nothing
+    assert fine.any(1).all() and not coarse[[0, -1]].any() and coarse[1:-1].any(1).all()
+    two_maps = {"latent": 3, "hidden": [32], "contact_frame": True, "grid_cell_m": [GRID_CELL_M, 2 * GRID_CELL_M]}
+    m = LitCvae(encoder=ENC, cvae=two_maps, mode="thumb", lr=1e-3, params_hash="x")  # both maps feed the network
+    out = m.complete(cloud, cloud[:3], cloud[3:6], 2, torch.Generator().manual_seed(0))
+    assert out.shape == (3, 2, 5, 3) and torch.isfinite(out).all()
+
+
 def test_frame_and_depth_map_turn_with_the_object():
     cloud = _box(seed=1)
     contact = cloud[:4]

@@ -69,15 +69,15 @@ GRID_FEATURES = 3 * GRID_CELLS * GRID_CELLS
 DEPTH_SCALE_M = 0.1
 
 
-def depth_grid(xyz_f: torch.Tensor) -> torch.Tensor:
+def depth_grid(xyz_f: torch.Tensor, cell_m: float = GRID_CELL_M) -> torch.Tensor:
     """(B, GRID_FEATURES) for clouds (B, N, 3) in contact frames: per cell of a GRID_CELLS x
-    GRID_CELLS grid of GRID_CELL_M cells in the tangent plane, centred on the contact, the
+    GRID_CELLS grid of ``cell_m`` cells in the tangent plane, centred on the contact, the
     deepest and the shallowest point along the inward normal (/ DEPTH_SCALE_M) and whether any
     point falls there. The deepest point of the cell under a finger is where it meets the far
     side of the object: a 9 cm block and a 6 cm box read 0.9 and 0.6 whatever their frames."""
     B = xyz_f.shape[0]
-    half = GRID_CELLS * GRID_CELL_M / 2
-    ij = torch.floor((xyz_f[..., :2] + half) / GRID_CELL_M).long()
+    half = GRID_CELLS * cell_m / 2
+    ij = torch.floor((xyz_f[..., :2] + half) / cell_m).long()
     inside = ((ij >= 0) & (ij < GRID_CELLS)).all(-1)
     cell = torch.where(inside, ij[..., 0] * GRID_CELLS + ij[..., 1], GRID_CELLS * GRID_CELLS)  # last: outside
     z = xyz_f[..., 2] / DEPTH_SCALE_M

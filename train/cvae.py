@@ -116,6 +116,9 @@ class CvaeConfig:
     object_code: bool = True
     """With ``contact_frame``: also feed the object's PointNet++ encoding (else only the depth map
     from the contact, :func:`train.contact_frame.depth_grid`)."""
+    grid_cell_m: tuple[float, ...] = (0.025,)
+    """With ``contact_frame``: the depth maps' cell sizes (m), one 7 x 7 map per size, all
+    centred on the contact (a larger cell sees more of the object around the hand)."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CvaeConfig":
@@ -135,7 +138,7 @@ class GraspCVAE(nn.Module):
         self.cfg = cfg
         self.n_out = int(n_out)
         self.encoder = PointNet2Encoder(enc, in_feat=0, use_xyz=True)
-        f = enc.out_dim + (GRID_FEATURES if cfg.contact_frame else 0)
+        f = enc.out_dim + (GRID_FEATURES * len(cfg.grid_cell_m) if cfg.contact_frame else 0)
         d = 3 * self.n_out
         self.posterior = mlp([f + 8 + d, *cfg.hidden, 2 * cfg.latent], last_relu=False)
         self.decoder = mlp([f + 8 + cfg.latent, *cfg.hidden, d], last_relu=False)

@@ -106,7 +106,7 @@ class LitCvae(L.LightningModule):
 
     def _contact_features(self, feat: torch.Tensor, clouds: torch.Tensor, axis: torch.Tensor, cond: torch.Tensor,
                           x: torch.Tensor):
-        """(features (B, F + GRID_FEATURES + 3), points x (B, ..., 3) in the contact frames, the
+        """(features (B, F + GRID_FEATURES x scales + 3), points x (B, ..., 3) in the contact frames, the
         frames (origin, R)) for object encodings (B, F + 3) of clouds (B, N, 3) with their
         principal axes (B, 3) and conditions (B, 6): the encoding, the depth map from the contact
         (:func:`train.contact_frame.contact_frames` at the given fingers), and a zero centre
@@ -114,7 +114,8 @@ class LitCvae(L.LightningModule):
         c = cond.reshape(-1, 2, 3)
         o, r = contact_frames(clouds, c[:, 1] if self.mode == "index" else c[:, 0],
                               c[:, 1] if self.mode == "both" else None, axis)
-        grid = depth_grid(to_frame(clouds, o, r))
+        local = to_frame(clouds, o, r)
+        grid = torch.cat([depth_grid(local, float(m)) for m in self.net.cfg.grid_cell_m], -1)
         code = feat[:, :-3] if self.net.cfg.object_code else torch.zeros_like(feat[:, :-3])
         return torch.cat([code, grid, torch.zeros_like(feat[:, -3:])], -1), to_frame(x, o, r), (o, r)
 
