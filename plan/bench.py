@@ -12,7 +12,14 @@ import numpy as np
 
 def rollout_ratio(scene, params: dict, n_rollouts: int = 20) -> dict:
     """Physics steps per second inside MPPI rollouts (controls, teleports, projections, restore)
-    against bare ``scene.step()`` calls of the same world with the fingertips on the object."""
+    against bare ``scene.step()`` calls of the same world with the fingertips on the object.
+
+    The bare steps start from the end of a rollout, both fingertips on the object. Left alone,
+    PhysX puts the object and the tips to sleep within a few steps, and a step of a sleeping scene
+    costs about 5 us (measured: 207k steps/s on the spice rack against 57k with the bodies awake),
+    while a rollout pushes its bodies every step and never lets them sleep. So ``ratio`` compares
+    with bare steps of the bodies kept awake (sleep threshold 0), the rollout's own state;
+    ``ratio_vs_sleeping`` keeps the comparison with the scene left to sleep."""
     from plan.fingertip_world import FingertipConfig, FingertipWorld
     from plan.rollout import Controls, PathSimulator
 
@@ -30,15 +37,27 @@ def rollout_ratio(scene, params: dict, n_rollouts: int = 20) -> dict:
         sim.run(c)
     t_roll = time.perf_counter() - t
     n_steps = n_rollouts * 2 * steps
-    # the baseline steps the same world in the same contact state: the end of a rollout, both
-    # fingertips on the object (a resting object alone would let PhysX sleep it, unfairly fast)
-    sim.run(ctrls[0])
-    t = time.perf_counter()
-    for _ in range(n_steps):
-        world.sim.scene.step()
-    t_raw = time.perf_counter() - t
-    return {"rollout_steps_per_s": n_steps / t_roll, "raw_steps_per_s": n_steps / t_raw,
-            "ratio": (n_steps / t_roll) / (n_steps / t_raw)}
+
+    def bare_steps() -> float:
+        sim.run(ctrls[0])
+        t = time.perf_counter()
+        for _ in range(n_steps):
+            world.sim.scene.step()
+        return time.perf_counter() - t
+
+    t_sleeping = bare_steps()
+    bodies = [world.obj_body, *world.bodies]
+    thresholds = [b.get_sleep_threshold() for b in bodies]
+    for b in bodies:
+        b.set_sleep_threshold(0.0)
+        b.wake_up()
+    t_awake = bare_steps()
+    for b, th in zip(bodies, thresholds):
+        b.set_sleep_threshold(th)
+    roll = n_steps / t_roll
+    return {"rollout_steps_per_s": roll, "raw_steps_per_s": n_steps / t_awake,
+            "raw_sleeping_steps_per_s": n_steps / t_sleeping, "ratio": roll / (n_steps / t_awake),
+            "ratio_vs_sleeping": roll / (n_steps / t_sleeping)}
 
 
 def _bench(args) -> int:
@@ -61,10 +80,14 @@ def _bench(args) -> int:
                         "timings_s": r.timings_s})
         rows.append(row)
         print(f"{n:16s} rollout/raw stepping {row['ratio']:.2f} ({row['rollout_steps_per_s']:.0f} vs "
-              f"{row['raw_steps_per_s']:.0f} steps/s)" + (f", plan {row['plan_wall_s']:.1f} s" if models else ""))
+              f"{row['raw_steps_per_s']:.0f} steps/s awake; {row['ratio_vs_sleeping']:.2f} against "
+              f"{row['raw_sleeping_steps_per_s']:.0f} left to sleep)"
+              + (f", plan {row['plan_wall_s']:.1f} s" if models else ""))
     walls = [r["plan_wall_s"] for r in rows if "plan_wall_s" in r]
     res = {"scenes": rows, "median_plan_wall_s": float(np.median(walls)) if walls else None,
-           "median_rollout_ratio": float(np.median([r["ratio"] for r in rows])), "profile": params.get("profile")}
+           "median_rollout_ratio": float(np.median([r["ratio"] for r in rows])),
+           "median_rollout_ratio_vs_sleeping": float(np.median([r["ratio_vs_sleeping"] for r in rows])),
+           "profile": params.get("profile")}
     return report("plan", res, args.out)
 
 
