@@ -30,6 +30,9 @@ from pregrasp.manifest.scenario_manifest import rpy_matrix
 
 OPPOSED_DOT = -0.3
 """Thumb and index normals whose dot product is at most this face each other enough to pinch."""
+FALLBACK_REACH_M = 0.12
+"""Thumb-index reach (m) when the models carry no dataset reach: about the widest thumb-index
+spacing of the paper dataset's grasps (11 cm), widened by the planner's 10 % reach margin."""
 
 
 @dataclass(frozen=True)
@@ -129,7 +132,7 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, pairs: int, comple
 
     T = probe.pose(scene.object_pose)
     pts, nrm = surface_points(scene.obj.mesh, SURFACE_SAMPLES, seed)
-    reach = float(models.reach[0, 1]) if models.reach is not None else 0.12
+    reach = float(models.reach[0, 1]) if models.reach is not None else FALLBACK_REACH_M
     rng = np.random.default_rng(seed)
     P = exposed_pairs(pts, nrm, T, scene.boxes, pairs, reach, rng)
     fails: Counter = Counter()
