@@ -130,23 +130,24 @@ def _probe(args) -> int:
     models = load_models(params, Path(args.models), Path(args.dataset))
     rows = []
     for pr in probes:
-        with tqdm(desc=f"{scene.manifest.id} {pr.label}", unit="pair", leave=False) as bar:
+        with tqdm(desc=f"{scene.manifest.id} {pr.label}", unit="condition", leave=False) as bar:
             def tick(k, n, bar=bar):
                 bar.total = n
                 bar.update(1)
 
-            r = probe_pose(scene, models, pr, params, int(args.pairs), int(args.completions), int(args.seed), tick,
-                           seed_search=not args.no_seed_search)
+            r = probe_pose(scene, models, pr, params, int(args.conditions), int(args.completions), int(args.seed), tick,
+                           seed_search=not args.no_seed_search, mode=args.mode)
         rows.append(r)
         ex = r["seed_search"]
-        print(f"{scene.manifest.id} {r['label']}: {r['feasible']} of {r['completions_checked']} completions feasible "
-              f"({r['pairs']} pairs, {r['pairs_with_a_feasible_completion']:.2f} of them with one; best pair r_suc "
-              f"{r['best_pair_r_suc']:.2f}); object {1e3 * r['environment_overlap_m']:.1f} mm into the environment; "
-              f"first failures {r['failures']}"
+        print(f"{scene.manifest.id} {r['label']} ({args.mode}): {r['feasible']} of {r['completions_checked']} "
+              f"completions feasible ({r['conditions']} conditions, "
+              f"{r['conditions_with_a_feasible_completion']:.2f} of them with one; best r_suc "
+              f"{r['best_condition_r_suc']:.2f}); object {1e3 * r['environment_overlap_m']:.1f} mm into the "
+              f"environment; first failures {r['failures']}"
               + ("" if ex is None else f"; seed search: {ex['found']} certified grasps in {ex['candidates']} tried"),
               flush=True)
-    write_json(args.out, {"scenario": scene.manifest.id, "seed": int(args.seed), "completions": int(args.completions),
-                          "poses": rows})
+    write_json(args.out, {"scenario": scene.manifest.id, "seed": int(args.seed), "mode": args.mode,
+                          "completions": int(args.completions), "poses": rows})
     print(f"-> {args.out}")
     return 0
 
@@ -193,7 +194,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--pose", action="append", default=None,
                    help="LABEL[:dx,dy,dz[:rx,ry,rz[:px,py,pz]]]: move (m, world), turn (deg, roll pitch yaw) about a "
                         "pivot (m, world; default the object's origin); repeat for several (default: start)")
-    b.add_argument("--pairs", type=int, default=30, help="thumb-index pairs sampled on the exposed surface per pose")
+    b.add_argument("--mode", choices=("both", "thumb", "index"), default="both",
+                   help="the fingers given: a thumb-index pair (default), or one contact of either")
+    b.add_argument("--conditions", type=int, default=30,
+                   help="thumb-index pairs (or single contacts) sampled on the exposed surface per pose")
     b.add_argument("--completions", type=int, default=20, help="generator samples per pair (plan.completions)")
     b.add_argument("--no-seed-search", action="store_true",
                    help="skip the datagen seed search for any certified grasp at each pose")

@@ -27,6 +27,11 @@ import numpy as np
 from datagen.cell import CONTACT_CLEARANCE_M, MIN_CONTACT_SPACING_M, clear_of_boxes
 from pregrasp.errors import PregraspError
 from pregrasp.manifest.scenario_manifest import rpy_matrix
+from train.cvae import INVALID_TOKEN
+
+PROBE_MODES = ("both", "thumb", "index")
+"""Which fingers a probe gives the generator: a thumb-index pair, or one contact of either."""
+MODE_ACTIVE = {"both": (True, True), "thumb": (True, False), "index": (False, True)}
 
 OPPOSED_DOT = -0.3
 """Thumb and index normals whose dot product is at most this face each other enough to pinch."""
@@ -106,6 +111,23 @@ def exposed_pairs(points: np.ndarray, normals: np.ndarray, pose: np.ndarray, box
     return np.stack(out) if out else np.zeros((0, 2, 3))
 
 
+def exposed_contacts(points: np.ndarray, normals: np.ndarray, pose: np.ndarray, boxes, n: int, reach_m: float,
+                     rng: np.random.Generator, mode: str = "both") -> np.ndarray:
+    """Up to ``n`` conditions (n', 2, 3), object frame, thumb then index, the invalid token for an
+    absent finger: :func:`exposed_pairs` for ``both``, else one exposed surface sample each."""
+    if mode not in PROBE_MODES:
+        raise PregraspError(f"expected one of {', '.join(PROBE_MODES)}, got {mode!r}", field="--mode")
+    if mode == "both":
+        return exposed_pairs(points, normals, pose, boxes, n, reach_m, rng)
+    pw = points @ pose[:3, :3].T + pose[:3, 3]
+    idx = np.flatnonzero(clear_of_boxes(pw, boxes, CONTACT_CLEARANCE_M))
+    if len(idx) == 0:
+        return np.zeros((0, 2, 3))
+    out = np.full((n, 2, 3), INVALID_TOKEN, dtype=float)
+    out[:, 0 if mode == "thumb" else 1] = points[rng.choice(idx, size=n)]
+    return out
+
+
 def grasps_exist(scene, pose: np.ndarray, params: dict, seed: int, n_seeds: int = 3) -> dict:
     """The datagen seed search for up to ``n_seeds`` certified grasps of the scene's object at
     ``pose`` (4, 4) among its boxes: {"found", "candidates", "stats"} (the search's reject counts)."""
@@ -120,11 +142,12 @@ def grasps_exist(scene, pose: np.ndarray, params: dict, seed: int, n_seeds: int 
     return {"found": len(found), "candidates": int(tried), "stats": {k: int(v) for k, v in sorted(cell.stats.items())}}
 
 
-def probe_pose(scene, models, probe: ProbePose, params: dict, pairs: int, completions: int, seed: int,
-               progress=None, seed_search: bool = True) -> dict:
-    """One probe pose's figures: the pairs sampled, completions checked and feasible, the share
-    of pairs with at least one feasible completion, the best pair's r_suc, the first failed test
-    per infeasible completion, the moved object's overlap with the environment, and (with
+def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, completions: int, seed: int,
+               progress=None, seed_search: bool = True, mode: str = "both") -> dict:
+    """One probe pose's figures: the conditions sampled (thumb-index pairs, or single contacts of
+    the finger ``mode`` gives), completions checked and feasible, the share of conditions with at
+    least one feasible completion, the best condition's r_suc, the first failed test per
+    infeasible completion, the moved object's overlap with the environment, and (with
     ``seed_search``) what :func:`grasps_exist` finds there."""
     from datagen.cell import SURFACE_SAMPLES
     from plan.planner import complete_at
@@ -134,28 +157,30 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, pairs: int, comple
     pts, nrm = surface_points(scene.obj.mesh, SURFACE_SAMPLES, seed)
     reach = float(models.reach[0, 1]) if models.reach is not None else FALLBACK_REACH_M
     rng = np.random.default_rng(seed)
-    P = exposed_pairs(pts, nrm, T, scene.boxes, pairs, reach, rng)
+    P = exposed_contacts(pts, nrm, T, scene.boxes, conditions, reach, rng, mode)
+    active = np.array(MODE_ACTIVE[mode])
     fails: Counter = Counter()
     rates = []
     restarts = int(params["plan"]["check_restarts"])
     for k, c in enumerate(P):
         # one seed for every pair: the check's surface samples come from it (a contact on an edge
         # can land on the neighbouring face under another sample set), so all pairs see one surface
-        _, _, feas, _, why = complete_at(scene, models, c, np.ones(2, bool), T, completions, seed, params, restarts)
+        _, _, feas, _, why = complete_at(scene, models, c, active, T, completions, seed, params, restarts)
         rates.append(float(feas.mean()))
         fails.update(why)
         if progress:
             progress(k, len(P))
     rates = np.asarray(rates)
     exist = grasps_exist(scene, T, params, seed) if seed_search else None
-    return {"label": probe.label, "translation_m": list(probe.translation_m),
+    return {"label": probe.label, "mode": mode, "translation_m": list(probe.translation_m),
             "rotation_deg": list(probe.rotation_deg), "pivot_m": None if probe.pivot_m is None else list(probe.pivot_m),
-            "environment_overlap_m": round(environment_overlap_m(scene, T), 5), "pairs": int(len(P)),
+            "environment_overlap_m": round(environment_overlap_m(scene, T), 5), "conditions": int(len(P)),
             "completions_checked": int(len(P) * completions), "feasible": int(round(rates.sum() * completions)),
             "feasible_rate": float(rates.mean()) if len(rates) else 0.0,
-            "pairs_with_a_feasible_completion": float((rates > 0).mean()) if len(rates) else 0.0,
-            "best_pair_r_suc": float(rates.max()) if len(rates) else 0.0, "failures": dict(sorted(fails.items())),
+            "conditions_with_a_feasible_completion": float((rates > 0).mean()) if len(rates) else 0.0,
+            "best_condition_r_suc": float(rates.max()) if len(rates) else 0.0, "failures": dict(sorted(fails.items())),
             "seed_search": exist}
 
 
-__all__ = ["ProbePose", "environment_overlap_m", "exposed_pairs", "grasps_exist", "probe_pose"]
+__all__ = ["PROBE_MODES", "ProbePose", "environment_overlap_m", "exposed_contacts", "exposed_pairs", "grasps_exist",
+           "probe_pose"]

@@ -59,6 +59,23 @@ def test_exposed_pairs_avoid_the_table_and_oppose_within_reach():
     assert len(Pu) > 50 and ((Pu @ up[:3, :3].T + up[:3, 3])[..., 2] < 0.055).any()
 
 
+def test_single_finger_conditions_give_one_exposed_contact_and_the_token():
+    from plan.pose_probe import exposed_contacts
+    from pregrasp.geometry.point_cloud import surface_points
+    from train.cvae import INVALID_TOKEN
+
+    scene = _food_container()
+    pts, nrm = surface_points(scene.obj.mesh, 4000, 0)
+    T = scene.object_pose
+    for mode, given in (("thumb", 0), ("index", 1)):
+        c = exposed_contacts(pts, nrm, T, scene.boxes, 50, 0.12, np.random.default_rng(0), mode)
+        assert c.shape == (50, 2, 3)
+        assert (c[:, 1 - given] == INVALID_TOKEN).all()
+        assert ((c[:, given] @ T[:3, :3].T + T[:3, 3])[:, 2] > 0.005).all()  # never on the face on the table
+    with pytest.raises(PregraspError, match="--mode"):
+        exposed_contacts(pts, nrm, T, scene.boxes, 5, 0.12, np.random.default_rng(0), "little")
+
+
 def test_environment_overlap_is_how_deep_the_moved_object_sits_in_a_box():
     scene = _food_container()
     assert environment_overlap_m(scene, scene.object_pose) < 1e-3
@@ -95,11 +112,12 @@ def test_probe_completes_a_certified_grasp_where_it_was_certified_and_not_sunk_i
     models = Models(score=None, cvae={"both": _OneGrasp(batch.contacts[0])}, library=library, cloud_points=64)
     # the grasps' own surface samples (the cell's seed): a contact of theirs near an edge of the brick
     # lands on the neighbouring face under another sample set
-    there = probe_pose(scene, models, ProbePose.parse("start"), params, pairs=3, completions=2, seed=cell_seed)
-    assert there["pairs"] == 3 and there["completions_checked"] == 6
-    assert there["feasible"] >= 4 and there["best_pair_r_suc"] == 1.0, there["failures"]
+    there = probe_pose(scene, models, ProbePose.parse("start"), params, conditions=3, completions=2, seed=cell_seed)
+    assert there["conditions"] == 3 and there["completions_checked"] == 6
+    assert there["feasible"] >= 4 and there["best_condition_r_suc"] == 1.0, there["failures"]
     assert there["seed_search"]["found"] >= 1  # the brick standing free is graspable without any given finger
-    sunk = probe_pose(scene, models, ProbePose.parse("sunk:0,0,-0.02"), params, pairs=3, completions=2, seed=cell_seed)
+    sunk = probe_pose(scene, models, ProbePose.parse("sunk:0,0,-0.02"), params, conditions=3, completions=2,
+                      seed=cell_seed)
     assert sunk["environment_overlap_m"] == pytest.approx(0.02, abs=2e-3)
     assert sunk["feasible"] == 0 and sum(sunk["failures"].values()) == 6
 
