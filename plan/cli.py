@@ -119,12 +119,17 @@ def _prior(args) -> int:
 def _probe(args) -> int:
     from tqdm import tqdm
 
-    from plan.pose_probe import ProbePose, probe_pose
+    from plan.pose_probe import ProbePose, probe_pose, render_probe
     from plan.scene import load_scene
-    from pregrasp.io.atomic_write import write_json
+    from pregrasp.io.atomic_write import atomic_dir, write_json
     from pregrasp.params import resolve_params
 
     probes = [ProbePose.parse(t) for t in (args.pose or ["start"])]  # bad poses fail before any work
+    labels = [pr.label for pr in probes]
+    if len(set(labels)) != len(labels):
+        from pregrasp.errors import PregraspError
+
+        raise PregraspError(f"pose labels must differ (they name the pictures), got {labels}", field="--pose")
     params = resolve_params(args.params, args.profile)
     scene = load_scene(args.scenario, params)
     models = load_models(params, Path(args.models), Path(args.dataset))
@@ -146,9 +151,12 @@ def _probe(args) -> int:
               f"environment; first failures {r['failures']}"
               + ("" if ex is None else f"; seed search: {ex['found']} certified grasps in {ex['candidates']} tried"),
               flush=True)
-    write_json(args.out, {"scenario": scene.manifest.id, "seed": int(args.seed), "mode": args.mode,
-                          "completions": int(args.completions), "poses": rows})
-    print(f"-> {args.out}")
+    with atomic_dir(args.out) as tmp:  # the JSON and every picture, or nothing
+        write_json(tmp / "probe.json", {"scenario": scene.manifest.id, "seed": int(args.seed), "mode": args.mode,
+                                        "completions": int(args.completions), "poses": rows})
+        for r in rows:
+            render_probe(scene, r, tmp / f"{r['label']}.png")
+    print(f"-> {args.out}/probe.json and one picture per pose")
     return 0
 
 
@@ -202,7 +210,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--no-seed-search", action="store_true",
                    help="skip the datagen seed search for any certified grasp at each pose")
     b.add_argument("--seed", type=int, default=0)
-    b.add_argument("--out", required=True, help="a .json file")
+    b.add_argument("--out", required=True, help="a folder: probe.json and LABEL.png per pose")
     b.add_argument("--params", default="params.yaml")
     b.add_argument("--profile", default=None)
     b.add_argument("--models", default="data/train", help="folder with cvae/, score/ and the label sets")

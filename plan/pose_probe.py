@@ -19,8 +19,10 @@ pose inside the shelf is not mistaken for an option.
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -58,6 +60,9 @@ class ProbePose:
         parts = str(text).split(":")
         if not parts[0] or len(parts) > 4:
             raise PregraspError(f"{text!r}: expected LABEL[:dx,dy,dz[:rx,ry,rz[:px,py,pz]]]", field="--pose")
+        if not re.fullmatch(r"[A-Za-z0-9_.-]+", parts[0]):
+            raise PregraspError(f"{text!r}: the label names a picture; use letters, digits, '_', '.' or '-'",
+                                field="--pose")
         vecs = []
         for name, part in zip(("translation", "rotation", "pivot"), parts[1:]):
             try:
@@ -148,7 +153,8 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
     the finger ``mode`` gives), completions checked and feasible, the share of conditions with at
     least one feasible completion, the best condition's r_suc, the first failed test per
     infeasible completion, the moved object's overlap with the environment, and (with
-    ``seed_search``) what :func:`grasps_exist` finds there."""
+    ``seed_search``) what :func:`grasps_exist` finds there; ``per_condition`` lists each
+    condition's contacts (object frame, m) and r_suc."""
     from datagen.cell import SURFACE_SAMPLES
     from plan.planner import complete_at
     from pregrasp.geometry.point_cloud import surface_points
@@ -179,8 +185,49 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
             "feasible_rate": float(rates.mean()) if len(rates) else 0.0,
             "conditions_with_a_feasible_completion": float((rates > 0).mean()) if len(rates) else 0.0,
             "best_condition_r_suc": float(rates.max()) if len(rates) else 0.0, "failures": dict(sorted(fails.items())),
-            "seed_search": exist}
+            "seed_search": exist,
+            "per_condition": [{"thumb_obj_m": [round(float(v), 5) for v in c[0]] if active[0] else None,
+                               "index_obj_m": [round(float(v), 5) for v in c[1]] if active[1] else None,
+                               "r_suc": float(r)} for c, r in zip(P, rates)]}
+
+
+def render_probe(scene, row: dict, path) -> Path:
+    """A picture of one probe pose (a row of :func:`probe_pose`): the object's graph mesh at the
+    probe pose (and its start pose as a faint outline), the scene's boxes, and each condition's
+    contacts coloured by its r_suc (0 dark, 1 yellow; a pair joined by a line); PNG at ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    from plan.scene_figure import cube_limits, draw_boxes, save_with_colourbar
+
+    probe = ProbePose(row["label"], tuple(row["translation_m"]), tuple(row["rotation_deg"]),
+                      None if row["pivot_m"] is None else tuple(row["pivot_m"]))
+    T0 = scene.object_pose
+    T = probe.pose(T0)
+    faces = scene.obj.graph_vertices[scene.obj.graph_faces]
+    tri, tri0 = faces @ T[:3, :3].T + T[:3, 3], faces @ T0[:3, :3].T + T0[:3, 3]
+    fig = plt.figure(figsize=(6.4, 5.2))
+    ax = fig.add_subplot(projection="3d")
+    ax.add_collection3d(Poly3DCollection(tri, facecolors=(0.75, 0.75, 0.8, 0.35), edgecolors="0.4", linewidths=0.2))
+    ax.add_collection3d(Line3DCollection([t[[0, 1, 2, 0]] for t in tri0], colors=(0.6, 0.6, 0.6, 0.25),
+                                         linewidths=0.3))
+    draw_boxes(ax, scene.boxes)
+    cmap = plt.get_cmap("viridis")
+    for cond in row["per_condition"]:
+        pts = [np.asarray(cond[k]) @ T[:3, :3].T + T[:3, 3] for k in ("thumb_obj_m", "index_obj_m") if cond[k]]
+        colour = cmap(float(cond["r_suc"]))
+        ax.scatter(*np.array(pts).T, color=colour, s=18, depthshade=False)
+        if len(pts) == 2:
+            ax.plot(*np.array(pts).T, color=colour, linewidth=0.8)
+    cube_limits(ax, np.concatenate([tri.reshape(-1, 3), tri0.reshape(-1, 3)]), 0.1)
+    ax.set_title(f"{scene.manifest.id} {row['label']} ({row['mode']}): {row['feasible']} of "
+                 f"{row['completions_checked']} completions feasible\n"
+                 "contacts coloured by their r_suc; faint: the start pose", fontsize=9)
+    return save_with_colourbar(fig, ax, cmap, "r_suc", path)
 
 
 __all__ = ["PROBE_MODES", "ProbePose", "environment_overlap_m", "exposed_contacts", "exposed_pairs", "grasps_exist",
-           "probe_pose"]
+           "probe_pose", "render_probe"]

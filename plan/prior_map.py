@@ -134,7 +134,9 @@ def render_prior_map(pm: PriorMap, scene, path: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from plan.scene_figure import cube_limits, draw_boxes, save_with_colourbar
 
     T = scene.object_pose
     tri = scene.obj.graph_vertices[scene.obj.graph_faces] @ T[:3, :3].T + T[:3, 3]
@@ -143,24 +145,12 @@ def render_prior_map(pm: PriorMap, scene, path: Path) -> Path:
     cmap = plt.get_cmap("viridis")
     ax.add_collection3d(Poly3DCollection(tri, facecolors=cmap(np.clip(pm.triangle_prior, 0, 1)),
                                          edgecolors="k", linewidths=0.2))
-    corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
-    edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if np.abs(corners[a] - corners[b]).sum() == 2]
-    lo, hi = tri.reshape(-1, 3).min(0), tri.reshape(-1, 3).max(0)
-    for b in scene.boxes:
-        w = (corners * b.half_extents_m) @ b.pose[:3, :3].T + b.pose[:3, 3]
-        ax.add_collection3d(Line3DCollection([w[[a, c]] for a, c in edges], colors="0.5", linewidths=0.6))
-    pad = 0.25 * float((hi - lo).max())
-    ctr, half = (lo + hi) / 2, float((hi - lo).max()) / 2 + pad
-    ax.set(xlim=(ctr[0] - half, ctr[0] + half), ylim=(ctr[1] - half, ctr[1] + half),
-           zlim=(ctr[2] - half, ctr[2] + half), xlabel="x (m)", ylabel="y (m)", zlabel="z (m)")
+    draw_boxes(ax, scene.boxes)
+    cube_limits(ax, tri.reshape(-1, 3), 0.25)
     s = pm.summary()
     ax.set_title(f"{pm.scenario}: closure prior in context {s['prior_context']:.3f} (free {s['prior_free']:.3f})\n"
                  "triangle colour: best query with a finger on it (0 dark, 1 yellow)", fontsize=9)
-    fig.colorbar(plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1)), ax=ax, shrink=0.6, label="prior")
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_with_colourbar(fig, ax, cmap, "prior", path)
 
 
 __all__ = ["CHECKS", "PINCHES", "PriorMap", "edge_pinches", "prior_map", "render_prior_map"]

@@ -169,7 +169,7 @@ def test_closure_checks_name_the_test_that_fails_and_agree_with_the_rate():
 ACROSS = [[-0.1, 0.0, 0.0], [0.1, 0.03, 0.0], [0.1, 0.0, 0.01], [0.1, -0.03, 0.0], [0.1, -0.06, 0.01]]
 
 
-def test_prior_map_passes_grasps_within_the_dataset_reach_and_fails_wider_ones():
+def test_prior_map_passes_grasps_within_the_dataset_reach_and_fails_wider_ones(tmp_path):
     from plan.closure_prior import finger_reach
     from plan.prior_map import prior_map
     from plan.scene import load_scene
@@ -186,6 +186,9 @@ def test_prior_map_passes_grasps_within_the_dataset_reach_and_fails_wider_ones()
     np.testing.assert_allclose(pm.spread_m["completions"], pm.spread_m["dataset"], atol=1e-4)
     assert pm.triangle_prior.max() == pytest.approx(1.0)
     assert pm.pinch["all"] == pytest.approx(1.0)  # the fake completes every pinch with ACROSS
+    from plan.prior_map import render_prior_map
+
+    assert render_prior_map(pm, scene, tmp_path / "map.png").read_bytes()[:4] == b"\x89PNG"
     narrow = np.asarray(ACROSS)[None] * [0.5, 1.0, 1.0]  # the dataset's grasps span 10 cm, not 20
     pm = prior_map(scene, gens, 64, finger_reach(narrow, 0.1), narrow, params, max_queries=50)
     assert pm.by_mode["both"]["context"] == 0.0 and pm.by_mode["both"]["pass"]["reach"] == 0.0

@@ -26,7 +26,8 @@ def test_probe_pose_parses_moves_and_turns_about_its_pivot():
     np.testing.assert_allclose(ProbePose.parse("up:0,0,0.02").pose(start)[:3, 3], [0, 0, 0.12])
 
 
-@pytest.mark.parametrize("text", ["", ":0,0,0", "a:0,0", "a:0,0,x", "a:0,0,0:1,2,3:4,5,6:7,8,9", "a:0,0,nan"])
+@pytest.mark.parametrize("text", ["", ":0,0,0", "a:0,0", "a:0,0,x", "a:0,0,0:1,2,3:4,5,6:7,8,9", "a:0,0,nan",
+                                  "../a:0,0,0"])
 def test_probe_pose_rejects_malformed_text_naming_the_option(text):
     with pytest.raises(PregraspError, match="--pose"):
         ProbePose.parse(text)
@@ -95,7 +96,8 @@ class _OneGrasp:
         return self.tips[None, None].expand(len(thumb), n, -1, -1)
 
 
-def test_probe_completes_a_certified_grasp_where_it_was_certified_and_not_sunk_into_the_table(foam_brick_grasps):
+def test_probe_completes_a_certified_grasp_where_it_was_certified_and_not_sunk_into_the_table(foam_brick_grasps,
+                                                                                            tmp_path):
     from datagen.grasp_library import GraspLibrary
     from datagen.stage import cell_seed as seed_of
     from plan.planner import Models
@@ -120,16 +122,26 @@ def test_probe_completes_a_certified_grasp_where_it_was_certified_and_not_sunk_i
                       seed=cell_seed)
     assert sunk["environment_overlap_m"] == pytest.approx(0.02, abs=2e-3)
     assert sunk["feasible"] == 0 and sum(sunk["failures"].values()) == 6
+    # each condition's contacts and r_suc, which the picture draws
+    assert sum(c["r_suc"] for c in there["per_condition"]) * 2 == pytest.approx(there["feasible"])
+    assert all(c["thumb_obj_m"] and c["index_obj_m"] for c in there["per_condition"])
+    assert {c["r_suc"] for c in sunk["per_condition"]} == {0.0}
+    from plan.pose_probe import render_probe
+
+    png = render_probe(scene, sunk, tmp_path / "sunk.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_probe_command_rejects_a_bad_pose_in_one_line_and_writes_nothing(tmp_path):
     import subprocess
     import sys
 
-    out = tmp_path / "probe.json"
-    r = subprocess.run([sys.executable, "-m", "pregrasp.cli.main", "plan-probe", "--scenario", "spice_rack",
-                        "--pose", "fwd:0,-0.1", "--out", str(out)], capture_output=True, text=True)
-    assert r.returncode != 0
-    lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
-    assert len(lines) == 1 and "--pose" in lines[0] and "translation" in lines[0], r.stderr
-    assert not out.exists()
+    out = tmp_path / "probe"
+    for poses, says in ((["fwd:0,-0.1"], "translation"), (["a:0,0,0", "a:0,0,0.01"], "differ")):
+        args = [a for p in poses for a in ("--pose", p)]
+        r = subprocess.run([sys.executable, "-m", "pregrasp.cli.main", "plan-probe", "--scenario", "spice_rack", *args,
+                            "--out", str(out)], capture_output=True, text=True)
+        assert r.returncode != 0
+        lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
+        assert len(lines) == 1 and "--pose" in lines[0] and says in lines[0], r.stderr
+        assert not out.exists() and not list(tmp_path.iterdir())
