@@ -3,9 +3,10 @@
 The planner's last step completes a grasp from the final thumb and index contacts. When a scene
 never succeeds, the question is whether the search (MPPI, the score) or the completion is short.
 The probe answers the second half without any search: the object is put by hand at given poses
-(a translation, and a rotation about a pivot), thumb-index pairs are sampled on the surface left
-exposed there, and each pair's completions go through the planner's own completion check
-(:func:`plan.planner.complete_at`). A pose where no pair completes is no target for any search.
+(a translation, and a rotation about a pivot), conditions are sampled on the surface left exposed
+there (thumb-index pairs, or single thumb or index contacts), and each condition's completions go
+through the planner's own completion check (:func:`plan.planner.complete_at`). A pose where no
+condition completes is no target for any search.
 
 Beside it, the datagen seed search (:func:`datagen.seed_search.find_seeds`, contact-first
 sampling and the full certification) looks for any certified five-finger grasp of the object at
