@@ -121,10 +121,19 @@ def complete_in_scene(scene, models: Models, rollout, n: int, seed: int, params:
                        params, restarts)
 
 
+def scene_cell(scene, pose: np.ndarray, seed: int, params: dict) -> PreparedCell:
+    """The datagen check's cell for the scene's object at ``pose`` (4, 4) among the scene's boxes;
+    ``seed`` draws its surface samples (``plan.contact_rule`` says which a pad may press)."""
+    geom = ContextGeometry(context_id=f"scene:{scene.manifest.id}", object_pose=pose, boxes=scene.boxes)
+    return PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom,
+                        contact_rule=str(params["plan"].get("contact_rule", "distance")))
+
+
 def complete_at(scene, models: Models, contacts: np.ndarray, active: np.ndarray, pose: np.ndarray, n: int, seed: int,
-                params: dict, restarts: int):
+                params: dict, restarts: int, cell: PreparedCell | None = None):
     """:func:`complete_in_scene` for thumb and index ``contacts`` (2, 3) object frame, ``active``
-    (2,) bool, with the object at ``pose`` (4, 4) among the scene's boxes."""
+    (2,) bool, with the object at ``pose`` (4, 4) among the scene's boxes; ``cell``: that pose's
+    :func:`scene_cell` when the caller checks many conditions there (built from ``seed`` if None)."""
     mode = final_mode(np.asarray(active, bool))
     if mode is None:
         return None, None, np.zeros(n, bool), None, {}
@@ -133,9 +142,7 @@ def complete_at(scene, models: Models, contacts: np.ndarray, active: np.ndarray,
     tips = complete(models.cvae[mode], cloud, c[None, 0], c[None, 1], n, seed)[0]
     act = np.broadcast_to(contact_mask(models.cvae[mode]), (n, 5))
     tips = np.where(act[..., None], tips, 0.0)
-    geom = ContextGeometry(context_id=f"scene:{scene.manifest.id}", object_pose=pose, boxes=scene.boxes)
-    cell = PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom,
-                        contact_rule=str(params["plan"].get("contact_rule", "distance")))
+    cell = scene_cell(scene, pose, seed, params) if cell is None else cell
     res = certify_completions(cell, tips, act, np.broadcast_to(given_fingers(mode), (n, 5)), restarts, seed,
                               models.library, CompletionCheck.from_dict(params["train"].get("completion_check")),
                               closure="any3")

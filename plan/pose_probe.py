@@ -88,13 +88,15 @@ class ProbePose:
 
 def environment_overlap_m(scene, pose: np.ndarray) -> float:
     """How deep (m, >= 0) the object at ``pose`` sits inside the scene's deepest box."""
-    from pregrasp.hand.hand_geometry import convex_from_points, signed_distance
+    from plan.scene import box_overlaps
 
-    deepest = 0.0
-    for b in scene.boxes:
-        for pv, _ in scene.obj.parts:
-            deepest = max(deepest, -signed_distance(convex_from_points(pv), pose, b.shape(), b.pose))
-    return float(deepest)
+    return float(box_overlaps(scene.obj, pose, scene.boxes).max(initial=0.0))
+
+
+def _exposed(points: np.ndarray, pose: np.ndarray, boxes) -> np.ndarray:
+    """Indices of the object-frame surface samples (M, 3) clear of ``boxes`` with the object at
+    ``pose`` (the datagen rule, :func:`datagen.cell.clear_of_boxes`)."""
+    return np.flatnonzero(clear_of_boxes(points @ pose[:3, :3].T + pose[:3, 3], boxes, CONTACT_CLEARANCE_M))
 
 
 def exposed_pairs(points: np.ndarray, normals: np.ndarray, pose: np.ndarray, boxes, n: int, reach_m: float,
@@ -104,8 +106,7 @@ def exposed_pairs(points: np.ndarray, normals: np.ndarray, pose: np.ndarray, box
     rule, :func:`datagen.cell.clear_of_boxes`): the thumb anywhere exposed, the index on an exposed
     point facing it (normals' dot <= :data:`OPPOSED_DOT`) between the contact spacing and
     ``reach_m`` away."""
-    pw = points @ pose[:3, :3].T + pose[:3, 3]
-    idx = np.flatnonzero(clear_of_boxes(pw, boxes, CONTACT_CLEARANCE_M))
+    idx = _exposed(points, pose, boxes)
     out = []
     if len(idx) == 0:
         return np.zeros((0, 2, 3))
@@ -125,8 +126,7 @@ def exposed_contacts(points: np.ndarray, normals: np.ndarray, pose: np.ndarray, 
         raise PregraspError(f"expected one of {', '.join(PROBE_MODES)}, got {mode!r}", field="--mode")
     if mode == "both":
         return exposed_pairs(points, normals, pose, boxes, n, reach_m, rng)
-    pw = points @ pose[:3, :3].T + pose[:3, 3]
-    idx = np.flatnonzero(clear_of_boxes(pw, boxes, CONTACT_CLEARANCE_M))
+    idx = _exposed(points, pose, boxes)
     if len(idx) == 0:
         return np.zeros((0, 2, 3))
     out = np.full((n, 2, 3), INVALID_TOKEN, dtype=float)
@@ -134,16 +134,13 @@ def exposed_contacts(points: np.ndarray, normals: np.ndarray, pose: np.ndarray, 
     return out
 
 
-def grasps_exist(scene, pose: np.ndarray, params: dict, seed: int, n_seeds: int = 3) -> dict:
-    """The datagen seed search for up to ``n_seeds`` certified grasps of the scene's object at
-    ``pose`` (4, 4) among its boxes: {"found", "candidates", "stats"} (the search's reject counts)."""
-    from datagen.cell import PreparedCell
-    from datagen.contexts import ContextGeometry
+def grasps_exist(cell, params: dict, n_seeds: int = 3) -> dict:
+    """The datagen seed search for up to ``n_seeds`` certified grasps in ``cell`` (the scene's
+    object at a pose among its boxes, :func:`plan.planner.scene_cell`): {"found", "candidates",
+    "stats"} (the search's reject counts)."""
     from datagen.seed_search import find_seeds
 
     dg = params.get("datagen", {})
-    geom = ContextGeometry(context_id=f"scene:{scene.manifest.id}", object_pose=pose, boxes=scene.boxes)
-    cell = PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom)
     found, tried = find_seeds(cell, n_seeds, max_rounds=int(dg.get("seed_rounds", 90)))
     return {"found": len(found), "candidates": int(tried), "stats": {k: int(v) for k, v in sorted(cell.stats.items())}}
 
@@ -156,12 +153,14 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
     infeasible completion, the moved object's overlap with the environment, and (with
     ``seed_search``) what :func:`grasps_exist` finds there; ``per_condition`` lists each
     condition's contacts (object frame, m) and r_suc."""
-    from datagen.cell import SURFACE_SAMPLES
-    from plan.planner import complete_at
-    from pregrasp.geometry.point_cloud import surface_points
+    from plan.planner import complete_at, scene_cell
 
     T = probe.pose(scene.object_pose)
-    pts, nrm = surface_points(scene.obj.mesh, SURFACE_SAMPLES, seed)
+    # one cell (surface samples, collision scene) for every condition at this pose and for the
+    # seed search: the check's surface samples come from its seed, and a contact on an edge can
+    # land on the neighbouring face under another sample set, so all conditions see one surface
+    cell = scene_cell(scene, T, seed, params)
+    pts, nrm = cell.pts, cell.nrm
     reach = float(models.reach[0, 1]) if models.reach is not None else FALLBACK_REACH_M
     rng = np.random.default_rng(seed)
     P = exposed_contacts(pts, nrm, T, scene.boxes, conditions, reach, rng, mode)
@@ -170,15 +169,13 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
     rates = []
     restarts = int(params["plan"]["check_restarts"])
     for k, c in enumerate(P):
-        # one seed for every pair: the check's surface samples come from it (a contact on an edge
-        # can land on the neighbouring face under another sample set), so all pairs see one surface
-        _, _, feas, _, why = complete_at(scene, models, c, active, T, completions, seed, params, restarts)
+        _, _, feas, _, why = complete_at(scene, models, c, active, T, completions, seed, params, restarts, cell)
         rates.append(float(feas.mean()))
         fails.update(why)
         if progress:
             progress(k, len(P))
     rates = np.asarray(rates)
-    exist = grasps_exist(scene, T, params, seed) if seed_search else None
+    exist = grasps_exist(cell, params) if seed_search else None
     return {"label": probe.label, "mode": mode, "translation_m": list(probe.translation_m),
             "rotation_deg": list(probe.rotation_deg), "pivot_m": None if probe.pivot_m is None else list(probe.pivot_m),
             "environment_overlap_m": round(environment_overlap_m(scene, T), 5), "conditions": int(len(P)),

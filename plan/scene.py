@@ -56,12 +56,17 @@ def load_scene(ref: str | Path, params: dict, manifests_root: Path | None = None
     if m.rest_on_m is not None:
         T[2, 3] += m.rest_on_m - (solid @ T[:3, :3].T + T[:3, 3])[:, 2].min()
     boxes = [Box(pose=b.pose(), half_extents_m=np.asarray(b.size_m, float) / 2) for b in m.boxes]
+    for i, depth in enumerate(box_overlaps(obj, T, boxes)):
+        if depth > OVERLAP_TOLERANCE_M:
+            raise ManifestError(f"the object starts {depth * 1e3:.1f} mm inside box '{m.boxes[i].name}'",
+                                path=path, field=f"boxes[{i}]")
+    return Scene(path=path, manifest=m, obj=obj, object_pose=T, boxes=boxes)
+
+
+def box_overlaps(obj: ProcessedObject, pose: np.ndarray, boxes) -> np.ndarray:
+    """(len(boxes),) metres, >= 0: how deep the object's collision parts at ``pose`` (4, 4) reach
+    into each box (0 where clear)."""
     from pregrasp.hand.hand_geometry import convex_from_points, signed_distance
 
-    for i, b in enumerate(boxes):
-        for pv, _ in obj.parts:
-            d = signed_distance(convex_from_points(pv), T, b.shape(), b.pose)
-            if d < -OVERLAP_TOLERANCE_M:
-                raise ManifestError(f"the object starts {-d * 1e3:.1f} mm inside box '{m.boxes[i].name}'",
-                                    path=path, field=f"boxes[{i}]")
-    return Scene(path=path, manifest=m, obj=obj, object_pose=T, boxes=boxes)
+    parts = [convex_from_points(pv) for pv, _ in obj.parts]
+    return np.array([max([0.0] + [-signed_distance(c, pose, b.shape(), b.pose) for c in parts]) for b in boxes])
