@@ -33,6 +33,11 @@ datagen:
   n_seeds: 3            # distinct seed grasps found automatically per cell
   seed_rounds: 90       # seed-search rounds at most (64 candidates each); paper: first seeds came as late as round 77
   perturb_radius_m: 0.015
+  seed_library:          # grasps of these objects' cells in this context (computed first) seed the cells that
+    objects: []          # find none in their own object's earlier contexts, turned and stretched onto them
+    context: table       # (datagen/seed_library.py); held-out objects do not belong here
+    seeds: 3             # distinct library seeds per cell
+  symmetry_fraction: 0.25   # walk candidates that are pool grasps turned by a bounding-box symmetry (datagen/generation.py)
   ik:
     restarts: 16
     iterations: 120       # damped least-squares iterations, at most
@@ -165,6 +170,7 @@ profiles:
       objects: [013_apple, 003_cracker_box, 036_wood_block]
       contexts: [table, wall]
       grasps_per_cell: 20
+      seed_library: {objects: [013_apple]}
     train:
       cvae: {epochs: 80, batch: 32, eval_grasps_per_cell: 2}
       labels: {per_cell: 8}
@@ -188,6 +194,9 @@ profiles:
                 011_banana, 013_apple, 014_lemon, 017_orange, 021_bleach_cleanser, 036_wood_block,
                 040_large_marker, 055_baseball, 056_tennis_ball, 061_foam_brick, 077_rubiks_cube,
                 slab_large, box_wide, box_tall, cylinder_tall]   # larger than any YCB object (README: Objects)
+      seed_library:
+        objects: [002_master_chef_can, 004_sugar_box, 010_potted_meat_can, 013_apple, 021_bleach_cleanser,
+                  056_tennis_ball, 061_foam_brick, cylinder_tall]
       contexts: [table, wall, slot, edge, shelf]
       scales: [[1.0, 1.0, 1.0], [0.75, 0.75, 0.75], [0.5, 1.0, 1.0], [1.0, 0.5, 1.0], [1.0, 1.0, 0.5]]
       grasps_per_cell: 160

@@ -4,12 +4,23 @@ Seeds: when the stage hands the cell grasps of the same object at the same scale
 another context (the table cell, see :mod:`datagen.stage`), those that also pass in this context
 are the seeds (the paper defines seeds per object, by hand, and reuses them in every context; a
 grasp from the open side of a box on the table often survives a wall or a shelf). Only when none
-survives does the automatic search of :mod:`datagen.seed_search` run.
+survives, the seed library's grasps of other objects (``library``, see :mod:`datagen.seed_library`)
+are turned and stretched onto this one; only when none of those certifies either does the
+automatic search of :mod:`datagen.seed_search` run.
 
 The perturbation walk (paper 4.3) picks a grasp from the pool, moves one or two of its contacts
 to random surface samples within ``perturb_radius_m``, and re-certifies (wrench closure, IK
 warm-started from the parent's joints, kinematic check in context); an accepted grasp joins the
 dataset and the pool. It repeats until the target count or the attempt cap.
+
+A walk from one seed stays near it: the paper profile's grasps covered a median 12 % of each
+object's surface with thumbs (the foam brick's in one 4 x 2 cm patch), and the generator
+trained on them completed nothing beyond 5 mm of a dataset thumb. So a fraction
+(``datagen.symmetry_fraction``) of each step's candidates are pool grasps turned by one of the
+axis rotations that map the object's bounding box onto itself or close to it (a box's 180-degree
+turns exactly, its 90-degree turns stretched; :mod:`datagen.seed_library`), the hand carried
+along. About half of these certify (the walk's own candidates: 4 %), on faces the walk had not
+reached; the walk then perturbs around them.
 """
 
 from __future__ import annotations
@@ -21,6 +32,7 @@ import numpy as np
 
 from datagen.cell import PreparedCell
 from datagen.grasp_batch import GraspBatch
+from datagen.seed_library import SeedLibrary, library_seeds
 from datagen.seed_search import find_seeds
 from pregrasp.feasibility.kinematic_check import check_grasp
 from pregrasp.feasibility.wrench_batched import wrench_closure_batched
@@ -33,7 +45,7 @@ def _code_version() -> str:
 
     here = Path(__file__).resolve().parent
     core = here.parent / "pregrasp"
-    files = [*(here / n for n in ("generation.py", "cell.py", "seed_search.py", "contexts.py")),
+    files = [*(here / n for n in ("generation.py", "cell.py", "seed_search.py", "seed_library.py", "contexts.py")),
              *sorted((core / "feasibility").glob("*.py")),
              *sorted((core / "hand").glob("*.py"))]
     h = hashlib.sha256()
@@ -112,10 +124,12 @@ def transferred_seeds(cell: PreparedCell, source, n_max: int = TRANSFER_MAX) -> 
 
 
 def generate_cell(object_id: str, context_id: str, scale, n_target: int, max_attempts: int, seed: int,
-                  params: dict, manifests_root: str | None = None, seed_grasps=None) -> GraspBatch:
+                  params: dict, manifests_root: str | None = None, seed_grasps=None,
+                  library: SeedLibrary | None = None) -> GraspBatch:
     """Certified grasps of one cell (see the module docstring). ``seed_grasps``: grasps of the
     same object and scale from another context (anything with ``contacts``, ``hand_q`` and
-    ``object_pose`` arrays, e.g. a loaded shard), tried as seeds first."""
+    ``object_pose`` arrays, e.g. a loaded shard), tried as seeds first; ``library``: grasps of
+    other objects, mapped onto this one when those give no seed."""
     t0 = time.perf_counter()
     dg = params.get("datagen", {})
     cell = PreparedCell(object_id, context_id, scale, seed, params, manifests_root)
@@ -123,6 +137,10 @@ def generate_cell(object_id: str, context_id: str, scale, n_target: int, max_att
     seeds, seed_candidates = transferred_seeds(cell, seed_grasps) if seed_grasps is not None else ([], 0)
     cell.stats["transferred"] = len(seeds)
     seeds = seeds[:n_target]
+    if not seeds and library is not None and len(library):
+        n_lib = int((dg.get("seed_library") or {}).get("seeds", 3))
+        seeds, tried = library_seeds(cell, library, n_lib)
+        seed_candidates += tried
     if not seeds:
         found, tried = find_seeds(cell, int(dg.get("n_seeds", 3)), max_rounds=int(dg.get("seed_rounds", 90)))
         seeds, seed_candidates = found, seed_candidates + tried
@@ -132,6 +150,7 @@ def generate_cell(object_id: str, context_id: str, scale, n_target: int, max_att
     accepted = list(seeds)
     seen = {tuple(s[0]) for s in seeds}
     radius = float(dg.get("perturb_radius_m", 0.015))
+    turned = float(dg.get("symmetry_fraction", 0.0))
     while pool and len(accepted) < n_target and attempts < max_attempts:
         # as many candidates as the acceptance so far says the rest of the target needs, within
         # [WALK_BATCH_MIN, WALK_BATCH_MAX]: the IK costs less per row in bigger batches
@@ -141,7 +160,15 @@ def generate_cell(object_id: str, context_id: str, scale, n_target: int, max_att
         parents = np.stack([pool[i][0] for i in pick])
         q0 = np.stack([pool[i][1] for i in pick])
         cand = perturb(cell, parents, radius)
-        attempts += batch
+        n_turn = int(round(turned * batch))
+        if n_turn and cell.exposed is not None:
+            # the first n_turn parents are turned instead of perturbed (their IK starts come along)
+            t_idx, t_q, _ = SeedLibrary.of_cell(cell, parents[:n_turn], q0[:n_turn]).candidates(
+                cell, n_turn, moved_only=True)
+            cell.stats["turned"] += len(t_idx)
+            cand = np.concatenate([t_idx, cand[n_turn:]])
+            q0 = np.concatenate([t_q, q0[n_turn:]])
+        attempts += len(cand)
         fresh = np.array([tuple(c) not in seen for c in cand])
         cell.stats["duplicate"] += int((~fresh).sum())
         if not fresh.any():

@@ -218,7 +218,7 @@ def _opposition_candidates(cell: PreparedCell, k: int, restarts: int = 4) -> tup
     return np.array(idx_out), np.array(q_out), np.array(a_out)
 
 
-def _distinct(a: np.ndarray, chosen: list[np.ndarray], min_angle_deg: float) -> bool:
+def distinct_approach(a: np.ndarray, chosen: list[np.ndarray], min_angle_deg: float) -> bool:
     return all(np.degrees(np.arccos(np.clip(a @ b, -1, 1))) >= min_angle_deg for b in chosen)
 
 
@@ -262,7 +262,7 @@ def find_seeds(cell: PreparedCell, n_seeds: int, max_rounds: int = 90, batch: in
             rr = int(which[j])
             if seeds and rr >= settle_rounds:
                 return seeds, tried
-            if _distinct(a[j], approaches, min_seed_angle_deg):
+            if distinct_approach(a[j], approaches, min_seed_angle_deg):
                 cell.stats["seeds_hand_first" if rr % 3 == 0 else "seeds_contact_first"] += 1
                 if not seeds:
                     cell.stats["first_seed_round"] = rr

@@ -5,7 +5,10 @@ Each cell gets its own seed, a hash of the root seed and the cell key, so its gr
 depend on the order of the cells or on the executor backend. Contexts run one after the other in
 ``SEED_ORDER``; a cell first tries, as seeds, the grasps of the same object and scale from the
 contexts already done (and searches its own only when none passes), so it depends on exactly
-those shards, whose array hashes its record names.
+those shards, whose array hashes its record names. The table cells of the seed-library objects
+(``datagen.seed_library``) go before all others: a cell that finds no seed in its own object's
+earlier contexts tries their grasps, turned and stretched onto its object
+(:mod:`datagen.seed_library`), before its own search; its record names those shards too.
 
 Resume: a cell whose shard is on disk, reads back valid, and was made with the same params hash,
 seed, object manifest and seed sources is not recomputed. Each worker writes its shard as soon as its cell is
@@ -101,6 +104,17 @@ def _check_datagen(dg, path) -> None:
     objs = dg.get("objects", "all")
     if objs != "all" and (not isinstance(objs, list) or not objs or not all(isinstance(o, str) for o in objs)):
         raise bad("objects", f"expected 'all' or a non-empty list of object ids, got {objs!r}")
+    lib = dg.get("seed_library")
+    if lib is not None:
+        if not isinstance(lib, dict):
+            raise bad("seed_library", f"expected a mapping with 'objects' and 'context', got {lib!r}")
+        lo = lib.get("objects", [])
+        if not isinstance(lo, list) or not all(isinstance(o, str) for o in lo):
+            raise bad("seed_library.objects", f"expected a list of object ids, got {lo!r}")
+        if not isinstance(lib.get("context", "table"), str):
+            raise bad("seed_library.context", f"expected a context name, got {lib.get('context')!r}")
+        if not _is_int(lib.get("seeds", 3)) or lib.get("seeds", 3) < 1:
+            raise bad("seed_library.seeds", f"expected a positive integer, got {lib.get('seeds')!r}")
 
 
 def plan_cells(params: dict, manifests_root: Path | None = None, params_path: str | Path | None = None
@@ -123,6 +137,16 @@ def plan_cells(params: dict, manifests_root: Path | None = None, params_path: st
     for c in dg["contexts"]:
         if c not in CONTEXTS:
             raise UnknownNameError("context", c, CONTEXTS, path=params_path, field="datagen.contexts")
+    # a library object must exist; one the plan leaves out (a run of a few objects) is simply not
+    # in the library, and each cell's record names the library shards it was given
+    lib = dg.get("seed_library") or {}
+    for oid in lib.get("objects", []):
+        if oid not in reg.ids():
+            raise UnknownNameError("seed-library object", oid, reg.ids(), path=params_path,
+                                   field="datagen.seed_library.objects")
+    if lib.get("objects") and lib.get("context", "table") not in CONTEXTS:
+        raise UnknownNameError("seed-library context", lib["context"], CONTEXTS, path=params_path,
+                               field="datagen.seed_library.context")
     cells: list[Cell] = []
     seen: set[str] = set()
     for oid in ids:
@@ -144,15 +168,34 @@ same object and scale in the contexts before its own (see :mod:`datagen.generati
 goes first, the most confined contexts last. Contexts not listed come after all of these."""
 
 
-def _rank(context_id: str) -> int:
+def _context_rank(context_id: str) -> int:
     return SEED_ORDER.index(context_id) if context_id in SEED_ORDER else len(SEED_ORDER)
 
 
-def seed_source_keys(cell: Cell, plan: list[Cell]) -> list[str]:
-    """Keys of the planned cells ``cell`` takes seeds from (same object and scale, earlier context)."""
-    r = _rank(cell.context_id)
+def is_library_cell(cell: Cell, dg: dict) -> bool:
+    """Whether ``cell`` is one of the seed library's (its object listed, in the library's context)."""
+    lib = dg.get("seed_library") or {}
+    return cell.object_id in lib.get("objects", []) and cell.context_id == lib.get("context", "table")
+
+
+def _rank(cell: Cell, dg: dict) -> int:
+    """The pass a cell runs in: library cells first, then the contexts in ``SEED_ORDER``."""
+    return -1 if is_library_cell(cell, dg) else _context_rank(cell.context_id)
+
+
+def seed_source_keys(cell: Cell, plan: list[Cell], dg: dict | None = None) -> list[str]:
+    """Keys of the planned cells ``cell`` takes seeds from (same object and scale, earlier pass)."""
+    dg = dg or {}
+    r = _rank(cell, dg)
     return [c.key for c in plan if c.object_id == cell.object_id and c.scale == cell.scale
-            and _rank(c.context_id) < r]
+            and _rank(c, dg) < r]
+
+
+def library_source_keys(cell: Cell, plan: list[Cell], dg: dict) -> list[str]:
+    """Keys of the seed library's cells that ``cell`` may map grasps from (none for a library cell)."""
+    if is_library_cell(cell, dg):
+        return []
+    return [c.key for c in plan if is_library_cell(c, dg)]
 
 
 def _seed_source(keys: list[str], have: dict) -> list[dict] | None:
@@ -173,12 +216,44 @@ class SeedGrasps:
                                            for b in batches])
 
 
-def _accepts_seed_grasps(fn: Callable) -> bool:
-    """Whether a generator takes ``seed_grasps`` (a user's own generator need not)."""
+def _accepts(fn: Callable, name: str) -> bool:
+    """Whether a generator takes the keyword ``name`` (a user's own generator need not)."""
     import inspect
 
     ps = inspect.signature(fn).parameters
-    return "seed_grasps" in ps or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in ps.values())
+    return name in ps or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in ps.values())
+
+
+def _read_sources(job: "_CellJob", refs: list[dict]) -> list:
+    batches = []
+    for ref in refs:
+        src = read_shard(Path(job.shards_dir) / ref["cell"])
+        if src.meta["npz_sha256"] != ref["npz_sha256"]:
+            raise StageError(f"cell {job.cell.key}: its seed source {src.key} changed while the stage ran")
+        batches.append(src.batch)
+    return batches
+
+
+def _library(job: "_CellJob", batches: list):
+    """The seed library of the library shards ``batches`` (their objects' bounding boxes from
+    the processed meshes, which the object cache holds)."""
+    from datagen.seed_library import SeedLibrary
+    from pregrasp.geometry.processed_object import ProcessingConfig, process_object
+
+    reg = ObjectRegistry(Path(job.manifests_root) if job.manifests_root else None)
+    cfg = ProcessingConfig.from_dict(job.params.get("processing"))
+    batches = [b for b in batches if len(b)]
+    if not batches:
+        return None
+    boxes = []
+    for b in batches:
+        v = process_object(reg.get(b.object_id), b.scale, cfg, manifest_path=reg.path(b.object_id)).vertices
+        boxes.append(((v.min(0) + v.max(0)) / 2, np.ptp(v, 0)))
+    return SeedLibrary(np.concatenate([b.contacts for b in batches]), np.concatenate([b.normals for b in batches]),
+                       np.concatenate([b.hand_q for b in batches]),
+                       np.concatenate([np.broadcast_to(b.object_pose, (len(b), 4, 4)) for b in batches]),
+                       np.concatenate([np.tile(c, (len(b), 1)) for b, (c, _) in zip(batches, boxes)]),
+                       np.concatenate([np.tile(e, (len(b), 1)) for b, (_, e) in zip(batches, boxes)]))
 
 
 @dataclass(frozen=True)
@@ -190,6 +265,7 @@ class _CellJob:
     manifests_root: str
     generate: Callable
     seed_source: list[dict] | None = None
+    library_source: list[dict] | None = None
 
 
 def _run_cell(job: _CellJob) -> dict:
@@ -198,13 +274,9 @@ def _run_cell(job: _CellJob) -> dict:
     t = time.perf_counter()
     kw = {}
     if job.seed_source is not None:
-        batches = []
-        for ref in job.seed_source:
-            src = read_shard(Path(job.shards_dir) / ref["cell"])
-            if src.meta["npz_sha256"] != ref["npz_sha256"]:
-                raise StageError(f"cell {c.key}: its seed source {src.key} changed while the stage ran")
-            batches.append(src.batch)
-        kw["seed_grasps"] = SeedGrasps(batches)
+        kw["seed_grasps"] = SeedGrasps(_read_sources(job, job.seed_source))
+    if job.library_source is not None:
+        kw["library"] = _library(job, _read_sources(job, job.library_source))
     batch = job.generate(c.object_id, c.context_id, c.scale, dg["grasps_per_cell"], dg["max_attempts_per_cell"],
                          c.seed, job.params, job.manifests_root, **kw)
     if not isinstance(batch, GraspBatch):
@@ -215,13 +287,14 @@ def _run_cell(job: _CellJob) -> dict:
     batch.timings_s = {**dict(batch.timings_s or {}), "cell_wall_s": round(time.perf_counter() - t, 6)}
     return write_shard(job.shards_dir, batch, seed=c.seed, params_hash=job.params_hash,
                        extra={"n_target": dg["grasps_per_cell"], "max_attempts": dg["max_attempts_per_cell"],
-                              "object_manifest_sha256": c.manifest_sha256, "seed_source": job.seed_source})
+                              "object_manifest_sha256": c.manifest_sha256, "seed_source": job.seed_source,
+                              "library_source": job.library_source})
 
 
-def _current_shard(shards_dir: Path, cell: Cell, phash: str, seed_source: list[dict] | None = None
-                   ) -> dict | None:
+def _current_shard(shards_dir: Path, cell: Cell, phash: str, seed_source: list[dict] | None = None,
+                   library_source: list[dict] | None = None) -> dict | None:
     """The record of ``cell``'s shard if it is on disk, valid, and made with these inputs
-    (including the same seed source, see :func:`_seed_source`)."""
+    (including the same seed and library sources, see :func:`_seed_source`)."""
     npz, meta, _ = shard_paths(shards_dir, cell.key)
     if not meta.exists():
         return None
@@ -232,7 +305,7 @@ def _current_shard(shards_dir: Path, cell: Cell, phash: str, seed_source: list[d
     m = s.meta
     if (m["params_hash"], m["seed"], m.get("object_manifest_sha256")) != (phash, cell.seed, cell.manifest_sha256):
         return None
-    if m.get("seed_source") != seed_source:
+    if m.get("seed_source") != seed_source or m.get("library_source") != library_source:
         return None
     return m
 
@@ -283,25 +356,30 @@ def run_datagen(params: dict, out: Path, generate: Callable | None = None, manif
         raise StageError(f"cannot create the output folder ({exc.strerror or exc})", path=out) from None
     shards_dir = out / SHARDS_DIR
     root = str(ObjectRegistry(manifests_root).folder.parent)
-    # one pass per context in SEED_ORDER: each cell may take seeds from the passes before its own
-    use_sources = _accepts_seed_grasps(gen)  # a user's own generator may not take seeds
-    sources = {c.key: seed_source_keys(c, plan) if use_sources else [] for c in plan}
+    # the library's cells, then one pass per context in SEED_ORDER: each cell may take seeds from
+    # the passes before its own
+    dg = params["datagen"]
+    use_sources = _accepts(gen, "seed_grasps")  # a user's own generator may not take seeds
+    use_library = _accepts(gen, "library")
+    sources = {c.key: seed_source_keys(c, plan, dg) if use_sources else [] for c in plan}
+    lib_sources = {c.key: library_source_keys(c, plan, dg) if use_library else [] for c in plan}
     have: dict[str, dict] = {}
     failed: dict[str, str] = {}
     todo: list[Cell] = []
     executor = make_executor(params.get("executor"))
-    for rank in sorted({_rank(c.context_id) for c in plan}):
-        cells_now = [c for c in plan if _rank(c.context_id) == rank]
+    for rank in sorted({_rank(c, dg) for c in plan}):
+        cells_now = [c for c in plan if _rank(c, dg) == rank]
         src = {c.key: _seed_source(sources[c.key], have) for c in cells_now}
+        lib = {c.key: _seed_source(lib_sources[c.key], have) for c in cells_now}
         for c in cells_now:
-            if (m := _current_shard(shards_dir, c, phash, src[c.key])) is not None:
+            if (m := _current_shard(shards_dir, c, phash, src[c.key], lib[c.key])) is not None:
                 have[c.key] = m
         now = [c for c in cells_now if c.key in selected and c.key not in have]
         todo += now
-        jobs = [_CellJob(c, params, phash, str(shards_dir), root, gen, src[c.key]) for c in now]
+        jobs = [_CellJob(c, params, phash, str(shards_dir), root, gen, src[c.key], lib[c.key]) for c in now]
         if jobs:
             (out / MANIFEST_NAME).unlink(missing_ok=True)  # no manifest describes a run that is not finished
-        ctx = "/".join(sorted({c.context_id for c in now}))
+        ctx = "seed library" if rank < 0 else "/".join(sorted({c.context_id for c in now}))
         for job, r in zip(jobs, executor.map(_run_cell, jobs, desc=f"datagen cells ({ctx})")):
             if isinstance(r, Failure):
                 failed[job.cell.key] = r.error

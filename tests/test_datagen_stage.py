@@ -397,3 +397,62 @@ def test_later_contexts_take_seeds_from_earlier_ones_and_follow_them(tmp_path, m
     assert {table, wall} <= {f.name for f in calls.iterdir()}
     w2 = json.loads(shard_paths(out / "shards", wall)[1].read_text())
     assert w2["seed_source"][0]["npz_sha256"] != t_meta["npz_sha256"]
+
+
+def library_generate(object_id, context_id, scale, n_target, max_attempts, seed, params, manifests_root=None,
+                     seed_grasps=None, library=None):
+    """``fake_generate`` that notes the seed library it was given (grasps, bounding-box extents)."""
+    b = fake_generate(object_id, context_id, scale, n_target, max_attempts, seed, params, manifests_root)
+    if library is not None:
+        key = cell_key(object_id, context_id, scale)
+        (Path(os.environ["FAKE_DATAGEN_CALLS"]) / f"{key}.library").write_text(
+            json.dumps({"n": len(library), "extent": library.box_extent[0].tolist()}))
+    return b
+
+
+def test_seed_library_cells_go_first_and_feed_the_others(tmp_path, monkeypatch):
+    from pregrasp.geometry.processed_object import ProcessingConfig, process_object
+    from pregrasp.manifest.object_registry import ObjectRegistry
+
+    out, calls = tmp_path / "out", tmp_path / "calls"
+    calls.mkdir()
+    monkeypatch.setenv("FAKE_DATAGEN_CALLS", str(calls))
+    params = _params(objects=["003_cracker_box", "013_apple"], contexts=("table", "wall"),
+                     seed_library={"objects": ["013_apple"], "context": "wall", "seeds": 2})
+    run_datagen(params, out, generate=library_generate)
+    lib_key = cell_key("013_apple", "wall", (1.0, 1.0, 1.0))
+    lib_meta = json.loads(shard_paths(out / "shards", lib_key)[1].read_text())
+    assert lib_meta["library_source"] is None and lib_meta["seed_source"] is None  # ahead of the apple's table
+    ref = [{"cell": lib_key, "npz_sha256": lib_meta["npz_sha256"]}]
+    for key in _keys(["003_cracker_box", "013_apple"]):
+        if key == lib_key:
+            continue
+        meta = json.loads(shard_paths(out / "shards", key)[1].read_text())
+        assert meta["library_source"] == ref, key
+        got = json.loads((calls / f"{key}.library").read_text())
+        assert got["n"] == lib_meta["n_grasps"]
+        v = process_object(ObjectRegistry().get("013_apple"), (1.0, 1.0, 1.0),
+                           ProcessingConfig.from_dict(params["processing"])).vertices
+        assert np.allclose(got["extent"], np.ptp(v, 0))
+    # the apple's table cell takes seeds from its wall cell, the library pass being earlier
+    t_meta = json.loads(shard_paths(out / "shards", cell_key("013_apple", "table", (1.0, 1.0, 1.0)))[1].read_text())
+    assert t_meta["seed_source"] == ref
+    before = _shard_bytes(out)
+    for f in calls.iterdir():
+        f.unlink()
+    run_datagen(params, out, generate=library_generate)
+    assert not any(calls.iterdir()) and _shard_bytes(out) == before
+
+
+def test_seed_library_names_must_exist():
+    with pytest.raises(UnknownNameError, match="datagen.seed_library.objects"):
+        plan_cells(_params(seed_library={"objects": ["no_such_object"]}))
+    with pytest.raises(UnknownNameError, match="datagen.seed_library.context"):
+        plan_cells(_params(seed_library={"objects": ["013_apple"], "context": "attic"}))
+    # a library object the plan leaves out is no error: the library then holds none of its grasps
+    plan = plan_cells(_params(["003_cracker_box"], seed_library={"objects": ["013_apple"]}))
+    from datagen.stage import library_source_keys
+
+    assert all(library_source_keys(c, plan, {"seed_library": {"objects": ["013_apple"]}}) == [] for c in plan)
+    with pytest.raises(ManifestError, match="datagen.seed_library.seeds"):
+        plan_cells(_params(seed_library={"objects": ["013_apple"], "seeds": 0}))
