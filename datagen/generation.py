@@ -161,7 +161,7 @@ def generate_cell(object_id: str, context_id: str, scale, n_target: int, max_att
         q0 = np.stack([pool[i][1] for i in pick])
         cand = perturb(cell, parents, radius)
         n_turn = int(round(turned * batch))
-        if n_turn and cell.exposed is not None:
+        if n_turn:
             # the first n_turn parents are turned instead of perturbed (their IK starts come along)
             t_idx, t_q, _ = SeedLibrary.of_cell(cell, parents[:n_turn], q0[:n_turn]).candidates(
                 cell, n_turn, moved_only=True)

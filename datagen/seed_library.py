@@ -46,6 +46,15 @@ def axis_rotations() -> np.ndarray:
     return np.array(out)
 
 
+AXIS_ROTATIONS = axis_rotations()
+
+
+def bounding_box(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(centre (3,), extent (3,)) of the axis-aligned bounding box of ``vertices`` (n, 3)."""
+    lo, hi = vertices.min(0), vertices.max(0)
+    return (lo + hi) / 2, hi - lo
+
+
 STRETCH_SCALE = 0.15
 """Sampling temperature of the summed absolute log stretch (0.15: a pair stretching one axis by
 16 % is drawn a third as often as an exact fit)."""
@@ -91,10 +100,10 @@ class SeedLibrary:
     @classmethod
     def of_cell(cls, cell: PreparedCell, idx: np.ndarray, q: np.ndarray) -> "SeedLibrary":
         """The cell's own grasps (contact indices (n, 5), configurations (n, nq)) as a library."""
-        v = cell.obj.vertices
         n = len(idx)
+        centre, extent = bounding_box(cell.obj.vertices)
         return cls(cell.pts[idx], cell.nrm[idx], q, np.broadcast_to(cell.T, (n, 4, 4)),
-                   np.tile((v.min(0) + v.max(0)) / 2, (n, 1)), np.tile(np.ptp(v, 0), (n, 1)))
+                   np.tile(centre, (n, 1)), np.tile(extent, (n, 1)))
 
     def candidates(self, cell: PreparedCell, k: int, moved_only: bool = False
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -107,10 +116,8 @@ class SeedLibrary:
         exposed = cell.exposed
         if len(self) == 0 or k <= 0 or exposed is None:
             return empty
-        G = axis_rotations()
-        v = cell.obj.vertices
-        lo, hi = v.min(0), v.max(0)
-        centre, extent = (lo + hi) / 2, hi - lo
+        G = AXIS_ROTATIONS
+        centre, extent = bounding_box(cell.obj.vertices)
         w = self.pair_weights(extent, G, moved_only).ravel()
         if w.sum() <= 0:
             return empty
@@ -157,12 +164,10 @@ def carry_grasps(cell: PreparedCell, target: np.ndarray, want_n: np.ndarray, pal
 
 
 def library_seeds(cell: PreparedCell, library: SeedLibrary, n_seeds: int, rounds: int = 4, batch: int = 128,
-                  min_seed_angle_deg: float = 30.0, approaches: list | None = None) -> tuple[list, int]:
-    """Up to ``n_seeds`` certified seeds mapped from ``library``, distinct in palm approach from
-    each other and from ``approaches`` (those of seeds the cell already has); returns (accepted
-    tuples, candidates certified). Counts ``seeds_library`` in ``cell.stats``."""
-    chosen = list(approaches or [])
-    seeds, tried = [], 0
+                  min_seed_angle_deg: float = 30.0) -> tuple[list, int]:
+    """Up to ``n_seeds`` certified seeds mapped from ``library``, distinct in palm approach;
+    returns (accepted tuples, candidates certified). Counts ``seeds_library`` in ``cell.stats``."""
+    chosen, seeds, tried = [], [], 0
     for _ in range(rounds):
         idx, q0, a = library.candidates(cell, batch)
         if not len(idx):

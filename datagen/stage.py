@@ -24,7 +24,9 @@ module if it defines one. It does not depend on the profile's name.
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import json
 import sys
 import time
 from collections.abc import Callable
@@ -224,31 +226,36 @@ def _accepts(fn: Callable, name: str) -> bool:
     return name in ps or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in ps.values())
 
 
-def _read_sources(job: "_CellJob", refs: list[dict]) -> list:
+def _read_sources(shards_dir: str, refs: list[dict], who: str = "a cell") -> list:
+    """The batches of the source shards ``refs`` (read for ``who``); StageError when one no
+    longer has its recorded hash."""
     batches = []
     for ref in refs:
-        src = read_shard(Path(job.shards_dir) / ref["cell"])
+        src = read_shard(Path(shards_dir) / ref["cell"])
         if src.meta["npz_sha256"] != ref["npz_sha256"]:
-            raise StageError(f"cell {job.cell.key}: its seed source {src.key} changed while the stage ran")
+            raise StageError(f"{who}: its seed source {src.key} changed while the stage ran")
         batches.append(src.batch)
     return batches
 
 
-def _library(job: "_CellJob", batches: list):
-    """The seed library of the library shards ``batches`` (their objects' bounding boxes from
-    the processed meshes, which the object cache holds)."""
-    from datagen.seed_library import SeedLibrary
+@functools.lru_cache(maxsize=2)
+def _library(refs: tuple, shards_dir: str, manifests_root: str, processing: str):
+    """The seed library of the library shards ``refs`` ((cell key, npz sha256) pairs), their
+    objects' bounding boxes from the processed meshes. Every non-library cell of a run gets the
+    same library, and building it (about 1.5 s on the paper profile, mostly loading the processed
+    objects) once per worker process instead of once per cell is a tenth of the stage's CPU time;
+    the key holds the shards' hashes, so a changed shard is read afresh."""
+    from datagen.seed_library import SeedLibrary, bounding_box
     from pregrasp.geometry.processed_object import ProcessingConfig, process_object
 
-    reg = ObjectRegistry(Path(job.manifests_root) if job.manifests_root else None)
-    cfg = ProcessingConfig.from_dict(job.params.get("processing"))
+    batches = _read_sources(shards_dir, [{"cell": k, "npz_sha256": h} for k, h in refs], "the seed library")
     batches = [b for b in batches if len(b)]
     if not batches:
         return None
-    boxes = []
-    for b in batches:
-        v = process_object(reg.get(b.object_id), b.scale, cfg, manifest_path=reg.path(b.object_id)).vertices
-        boxes.append(((v.min(0) + v.max(0)) / 2, np.ptp(v, 0)))
+    reg = ObjectRegistry(Path(manifests_root) if manifests_root else None)
+    cfg = ProcessingConfig.from_dict(json.loads(processing))
+    boxes = [bounding_box(process_object(reg.get(b.object_id), b.scale, cfg,
+                                         manifest_path=reg.path(b.object_id)).vertices) for b in batches]
     return SeedLibrary(np.concatenate([b.contacts for b in batches]), np.concatenate([b.normals for b in batches]),
                        np.concatenate([b.hand_q for b in batches]),
                        np.concatenate([np.broadcast_to(b.object_pose, (len(b), 4, 4)) for b in batches]),
@@ -274,9 +281,11 @@ def _run_cell(job: _CellJob) -> dict:
     t = time.perf_counter()
     kw = {}
     if job.seed_source is not None:
-        kw["seed_grasps"] = SeedGrasps(_read_sources(job, job.seed_source))
+        kw["seed_grasps"] = SeedGrasps(_read_sources(job.shards_dir, job.seed_source, f"cell {c.key}"))
     if job.library_source is not None:
-        kw["library"] = _library(job, _read_sources(job, job.library_source))
+        refs = tuple((r["cell"], r["npz_sha256"]) for r in job.library_source)
+        kw["library"] = _library(refs, job.shards_dir, job.manifests_root,
+                                 json.dumps(job.params.get("processing"), sort_keys=True))
     batch = job.generate(c.object_id, c.context_id, c.scale, dg["grasps_per_cell"], dg["max_attempts_per_cell"],
                          c.seed, job.params, job.manifests_root, **kw)
     if not isinstance(batch, GraspBatch):
