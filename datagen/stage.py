@@ -242,9 +242,9 @@ def _read_sources(shards_dir: str, refs: list[dict], who: str = "a cell") -> lis
 def _library(refs: tuple, shards_dir: str, manifests_root: str, processing: str):
     """The seed library of the library shards ``refs`` ((cell key, npz sha256) pairs), their
     objects' bounding boxes from the processed meshes. Every non-library cell of a run gets the
-    same library, and building it (about 1.5 s on the paper profile, mostly loading the processed
-    objects) once per worker process instead of once per cell is a tenth of the stage's CPU time;
-    the key holds the shards' hashes, so a changed shard is read afresh."""
+    same library, so a worker process builds it once (0.1 s per build on the paper profile's 27
+    library shards: 46 CPU-seconds over its 460 other cells, 10 s of the stage's 9 min); the key
+    holds the shards' hashes, so a changed shard is read afresh."""
     from datagen.seed_library import SeedLibrary, bounding_box
     from pregrasp.geometry.processed_object import ProcessingConfig, process_object
 
