@@ -119,6 +119,7 @@ def _prior(args) -> int:
 def _probe(args) -> int:
     from tqdm import tqdm
 
+    from plan.planner import scene_score
     from plan.pose_probe import ProbePose, probe_pose, render_probe
     from plan.scene import load_scene
     from pregrasp.io.atomic_write import atomic_dir, write_json
@@ -133,6 +134,7 @@ def _probe(args) -> int:
     params = resolve_params(args.params, args.profile)
     scene = load_scene(args.scenario, params)
     models = load_models(params, Path(args.models), Path(args.dataset))
+    sf = scene_score(scene, models, params, int(args.seed))
     rows = []
     for pr in probes:
         with tqdm(desc=f"{scene.manifest.id} {pr.label}", unit="condition", leave=False) as bar:
@@ -141,18 +143,22 @@ def _probe(args) -> int:
                 bar.update(1)
 
             r = probe_pose(scene, models, pr, params, int(args.conditions), int(args.completions), int(args.seed), tick,
-                           seed_search=not args.no_seed_search, mode=args.mode)
+                           seed_search=not args.no_seed_search, mode=args.mode, source=args.conditions_from,
+                           score=sf)
         rows.append(r)
-        ex = r["seed_search"]
-        print(f"{scene.manifest.id} {r['label']} ({args.mode}): {r['feasible']} of {r['completions_checked']} "
+        ex, ms = r["seed_search"], r["mean_score"]
+        print(f"{scene.manifest.id} {r['label']} ({args.mode}, {args.conditions_from}): {r['feasible']} of "
+              f"{r['completions_checked']} "
               f"completions feasible ({r['conditions']} conditions, "
               f"{r['conditions_with_a_feasible_completion']:.2f} of them with one; best r_suc "
-              f"{r['best_condition_r_suc']:.2f}); object {1e3 * r['environment_overlap_m']:.1f} mm into the "
+              f"{r['best_condition_r_suc']:.2f}; mean score of those {ms['completing']}, of the rest "
+              f"{ms['not_completing']}); object {1e3 * r['environment_overlap_m']:.1f} mm into the "
               f"environment; first failures {r['failures']}"
               + ("" if ex is None else f"; seed search: {ex['found']} certified grasps in {ex['candidates']} tried"),
               flush=True)
     with atomic_dir(args.out) as tmp:  # the JSON and every picture, or nothing
         write_json(tmp / "probe.json", {"scenario": scene.manifest.id, "seed": int(args.seed), "mode": args.mode,
+                                        "conditions_from": args.conditions_from,
                                         "completions": int(args.completions), "poses": rows})
         for r in rows:
             render_probe(scene, r, tmp / f"{r['label']}.png")
@@ -205,7 +211,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--mode", choices=("both", "thumb", "index"), default="both",
                    help="the fingers given: a thumb-index pair (default), or one contact of either")
     b.add_argument("--conditions", type=int, default=30,
-                   help="thumb-index pairs (or single contacts) sampled on the exposed surface per pose")
+                   help="thumb-index pairs (or single contacts) sampled on the exposed surface per pose; with "
+                        "--conditions-from certified, the certified grasps sought per pose")
+    b.add_argument("--conditions-from", choices=("exposed", "certified"), default="exposed",
+                   help="exposed: random exposed surface samples; certified: the thumb and/or index of grasps the "
+                        "datagen seed search certifies at the pose (pairs known to complete)")
     b.add_argument("--completions", type=int, default=20, help="generator samples per pair (plan.completions)")
     b.add_argument("--no-seed-search", action="store_true",
                    help="skip the datagen seed search for any certified grasp at each pose")

@@ -13,6 +13,14 @@ sampling and the full certification) looks for any certified five-finger grasp o
 the pose, with no thumb or index given: where it finds one and the completions find none, the
 generator is short; where neither finds one, the hand (or the pose) is.
 
+A random exposed pair is seldom part of any grasp, so few completions from random pairs does not
+yet say the generator is short. ``conditions="certified"`` takes the conditions from the grasps
+the seed search certifies at the pose instead (their thumb and index, or one of them): pairs known
+to complete. There a generator that completes nothing is short; one that completes them says the
+pose is a target and the search must find the pair. Each condition is also scored by the
+planner's score function in context at the pose, so one can see whether the score ranks the
+conditions that complete above those that do not.
+
 A probe pose says nothing about whether the fingertips could bring the object there; its overlap
 with the environment (how deep the moved object sits in a box) is reported beside it, so that a
 pose inside the shelf is not mistaken for an option.
@@ -34,6 +42,9 @@ from train.cvae import INVALID_TOKEN
 
 PROBE_MODES = ("both", "thumb", "index")
 """Which fingers a probe gives the generator: a thumb-index pair, or one contact of either."""
+CONDITION_SOURCES = ("exposed", "certified")
+"""Where a probe's conditions come from: random exposed surface samples, or the thumb and index of
+grasps the seed search certifies at the pose."""
 MODE_ACTIVE = {"both": (True, True), "thumb": (True, False), "index": (False, True)}
 
 OPPOSED_DOT = -0.3
@@ -134,26 +145,66 @@ def exposed_contacts(points: np.ndarray, normals: np.ndarray, pose: np.ndarray, 
     return out
 
 
-def grasps_exist(cell, params: dict, n_seeds: int = 3) -> dict:
+def grasps_exist(cell, params: dict, n_seeds: int = 3, min_angle_deg: float = 30.0) -> tuple[dict, np.ndarray]:
     """The datagen seed search for up to ``n_seeds`` certified grasps in ``cell`` (the scene's
-    object at a pose among its boxes, :func:`plan.planner.scene_cell`): {"found", "candidates",
-    "stats"} (the search's reject counts)."""
+    object at a pose among its boxes, :func:`plan.planner.scene_cell`), distinct by at least
+    ``min_angle_deg`` of palm approach: ({"found", "candidates", "stats"} (the search's reject
+    counts), their contacts (found, 5, 3) object frame, thumb..little)."""
     from datagen.seed_search import find_seeds
 
     dg = params.get("datagen", {})
-    found, tried = find_seeds(cell, n_seeds, max_rounds=int(dg.get("seed_rounds", 90)))
-    return {"found": len(found), "candidates": int(tried), "stats": {k: int(v) for k, v in sorted(cell.stats.items())}}
+    found, tried = find_seeds(cell, n_seeds, max_rounds=int(dg.get("seed_rounds", 90)),
+                              min_seed_angle_deg=min_angle_deg)
+    contacts = np.stack([cell.pts[np.asarray(acc[0])] for acc in found]) if found else np.zeros((0, 5, 3))
+    return ({"found": len(found), "candidates": int(tried),
+             "stats": {k: int(v) for k, v in sorted(cell.stats.items())}}, contacts)
+
+
+CERTIFIED_MIN_ANGLE_DEG = 15.0
+"""Palm approaches of the certified grasps a probe takes conditions from differ by at least this:
+half the seed search's 30 degrees, since at a tight pose it finds few grasps, and the conditions
+are there to test the generator, not to seed a walk."""
+
+
+def certified_contacts(grasps: np.ndarray, mode: str) -> np.ndarray:
+    """Conditions (n, 2, 3), object frame, thumb then index, from certified grasps (n, 5, 3): the
+    invalid token for the finger ``mode`` does not give."""
+    out = np.array(grasps[:, :2], float)
+    active = np.array(MODE_ACTIVE[mode])
+    out[:, ~active] = INVALID_TOKEN
+    return out
+
+
+def condition_scores(scene, sf, conds: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """(n,) the planner's score (``sf``, a :class:`plan.score_function.ScoreFunction` with its
+    prior) of conditions (n, 2, 3) in context with the object at ``pose`` (4, 4), or NaN
+    without a score function."""
+    if sf is None or len(conds) == 0:
+        return np.full(len(conds), np.nan)
+    feat = sf.features(sf.cloud(scene.obj.points, pose, scene.box_poses, scene.box_half_extents)[None])[0]
+    return sf.scores(feat, np.asarray(conds, float).reshape(len(conds), 6), poses=pose)
 
 
 def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, completions: int, seed: int,
-               progress=None, seed_search: bool = True, mode: str = "both") -> dict:
-    """One probe pose's figures: the conditions sampled (thumb-index pairs, or single contacts of
-    the finger ``mode`` gives), completions checked and feasible, the share of conditions with at
+               progress=None, seed_search: bool = True, mode: str = "both", source: str = "exposed",
+               score=None) -> dict:
+    """One probe pose's figures: the conditions (thumb-index pairs, or single contacts of the
+    finger ``mode`` gives; ``source`` :data:`CONDITION_SOURCES`: ``conditions`` sampled on the
+    exposed surface, or the given fingers of up to ``conditions`` grasps the seed search
+    certifies at the pose), completions checked and feasible, the share of conditions with at
     least one feasible completion, the best condition's r_suc, the first failed test per
     infeasible completion, the moved object's overlap with the environment, and (with
-    ``seed_search``) what :func:`grasps_exist` finds there; ``per_condition`` lists each
-    condition's contacts (object frame, m) and r_suc."""
+    ``seed_search``, always with ``certified``) what :func:`grasps_exist` finds there;
+    ``per_condition`` lists each condition's contacts (object frame, m), r_suc and its ``score``
+    (``score``, a :class:`plan.score_function.ScoreFunction`, in context at the pose; None
+    without one)."""
     from plan.planner import complete_at, scene_cell
+
+    if source not in CONDITION_SOURCES:
+        raise PregraspError(f"expected one of {', '.join(CONDITION_SOURCES)}, got {source!r}",
+                            field="--conditions-from")
+    if mode not in PROBE_MODES:
+        raise PregraspError(f"expected one of {', '.join(PROBE_MODES)}, got {mode!r}", field="--mode")
 
     T = probe.pose(scene.object_pose)
     # one cell (surface samples, collision scene) for every condition at this pose and for the
@@ -163,7 +214,13 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
     pts, nrm = cell.pts, cell.nrm
     reach = float(models.reach[0, 1]) if models.reach is not None else FALLBACK_REACH_M
     rng = np.random.default_rng(seed)
-    P = exposed_contacts(pts, nrm, T, scene.boxes, conditions, reach, rng, mode)
+    exist = None
+    if source == "certified":
+        exist, grasps = grasps_exist(cell, params, conditions, CERTIFIED_MIN_ANGLE_DEG)
+        P = certified_contacts(grasps, mode)
+    else:
+        P = exposed_contacts(pts, nrm, T, scene.boxes, conditions, reach, rng, mode)
+    s_in = condition_scores(scene, score, P, T)
     active = np.array(MODE_ACTIVE[mode])
     fails: Counter = Counter()
     rates = []
@@ -175,18 +232,27 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
         if progress:
             progress(k, len(P))
     rates = np.asarray(rates)
-    exist = grasps_exist(cell, params) if seed_search else None
-    return {"label": probe.label, "mode": mode, "translation_m": list(probe.translation_m),
+    if exist is None and seed_search:
+        exist = grasps_exist(cell, params)[0]
+    return {"label": probe.label, "mode": mode, "conditions_from": source, "translation_m": list(probe.translation_m),
             "rotation_deg": list(probe.rotation_deg), "pivot_m": None if probe.pivot_m is None else list(probe.pivot_m),
             "environment_overlap_m": round(environment_overlap_m(scene, T), 5), "conditions": int(len(P)),
             "completions_checked": int(len(P) * completions), "feasible": int(round(rates.sum() * completions)),
             "feasible_rate": float(rates.mean()) if len(rates) else 0.0,
             "conditions_with_a_feasible_completion": float((rates > 0).mean()) if len(rates) else 0.0,
             "best_condition_r_suc": float(rates.max()) if len(rates) else 0.0, "failures": dict(sorted(fails.items())),
+            "mean_score": {"completing": _mean_or_none(s_in[rates > 0]),
+                           "not_completing": _mean_or_none(s_in[rates == 0])},
             "seed_search": exist,
             "per_condition": [{"thumb_obj_m": [round(float(v), 5) for v in c[0]] if active[0] else None,
                                "index_obj_m": [round(float(v), 5) for v in c[1]] if active[1] else None,
-                               "r_suc": float(r)} for c, r in zip(P, rates)]}
+                               "r_suc": float(r), "score": None if np.isnan(v) else round(float(v), 4)}
+                              for c, r, v in zip(P, rates, s_in)]}
+
+
+def _mean_or_none(v: np.ndarray) -> float | None:
+    v = v[~np.isnan(v)]
+    return round(float(v.mean()), 4) if len(v) else None
 
 
 def render_probe(scene, row: dict, path) -> Path:
@@ -221,11 +287,12 @@ def render_probe(scene, row: dict, path) -> Path:
         if len(pts) == 2:
             ax.plot(*np.array(pts).T, color=colour, linewidth=0.8)
     cube_limits(ax, np.concatenate([tri.reshape(-1, 3), tri0.reshape(-1, 3)]), 0.1)
-    ax.set_title(f"{scene.manifest.id} {row['label']} ({row['mode']}): {row['feasible']} of "
+    src = "" if row.get("conditions_from", "exposed") == "exposed" else ", from certified grasps"
+    ax.set_title(f"{scene.manifest.id} {row['label']} ({row['mode']}{src}): {row['feasible']} of "
                  f"{row['completions_checked']} completions feasible\n"
                  "contacts coloured by their r_suc; faint: the start pose", fontsize=9)
     return save_with_colourbar(fig, ax, cmap, "r_suc", path)
 
 
-__all__ = ["PROBE_MODES", "ProbePose", "environment_overlap_m", "exposed_contacts", "exposed_pairs", "grasps_exist",
-           "probe_pose", "render_probe"]
+__all__ = ["CONDITION_SOURCES", "PROBE_MODES", "ProbePose", "certified_contacts", "condition_scores",
+           "environment_overlap_m", "exposed_contacts", "exposed_pairs", "grasps_exist", "probe_pose", "render_probe"]

@@ -145,3 +145,34 @@ def test_probe_command_rejects_a_bad_pose_in_one_line_and_writes_nothing(tmp_pat
         lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
         assert len(lines) == 1 and "--pose" in lines[0] and says in lines[0], r.stderr
         assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_certified_conditions_are_the_given_fingers_of_grasps_the_seed_search_certifies(foam_brick_grasps):
+    """``--conditions-from certified``: the conditions are the thumb and/or index of grasps certified
+    at the pose (known to complete), so the generator that completes them with a certified grasp
+    scores; every condition carries the score it was given (None without a score function)."""
+    from datagen.grasp_library import GraspLibrary
+    from datagen.stage import cell_seed as seed_of
+    from plan.planner import Models
+    from plan.pose_probe import certified_contacts, probe_pose
+    from plan.scene import load_scene
+    from pregrasp.params import resolve_params
+    from train.cvae import INVALID_TOKEN
+
+    g = np.arange(30, dtype=float).reshape(2, 5, 3)
+    c = certified_contacts(g, "index")
+    assert (c[:, 0] == INVALID_TOKEN).all() and (c[:, 1] == g[:, 1]).all()
+    assert (certified_contacts(g, "both") == g[:, :2]).all()
+    cell, batch = foam_brick_grasps
+    params = resolve_params("params.yaml", "smoke")
+    scene = load_scene("sanity_foam_brick", params)
+    scene = dataclasses.replace(scene, object_pose=cell.T, boxes=list(cell.ctx.boxes))
+    library = GraspLibrary(batch.contacts, batch.hand_q, np.repeat(cell.T[None], len(batch), 0))
+    models = Models(score=None, cvae={"both": _OneGrasp(batch.contacts[0])}, library=library, cloud_points=64)
+    r = probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=2,
+                   seed=seed_of(0, "061_foam_brick__table__s1.000-1.000-1.000"), source="certified")
+    assert r["conditions_from"] == "certified" and 1 <= r["conditions"] == r["seed_search"]["found"] <= 2
+    assert r["feasible"] >= 1, r["failures"]
+    assert all(p["score"] is None for p in r["per_condition"])
+    with pytest.raises(PregraspError, match="--conditions-from"):
+        probe_pose(scene, models, ProbePose.parse("start"), params, 1, 1, 0, source="dataset")

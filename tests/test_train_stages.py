@@ -134,6 +134,8 @@ def test_add_an_object_and_retrain(tmp_path, hand):
     ev = evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again")
     assert rates(ev["completion_feasibility"]) == rates(again["completion_feasibility"])
     assert ev["completion_feasibility"]["seen"]["by_mode"]["both"]["grasps"] >= 1
+    novel = ev["completion_feasibility"]["seen_novel"]["by_mode"]
+    assert all(0 <= b["of_seen"] <= 1 and (b["rate"] is None) == (b["grasps"] == 0) for b in novel.values())
     p2 = _tiny(["036_wood_block", "book"])
     d2, c2, s2 = _pipeline(p2, tmp_path)
     assert d2["skipped"] == ["036_wood_block__table__s1.000-1.000-1.000"]
@@ -326,3 +328,23 @@ def test_unbalanced_mining_is_one_ranking(cell_and_batch):
     _, _, _, s = mine_conditions(_FakeScore(target), cell.pts, cell, 64, cfg, np.random.default_rng(3), 0)
     cm, ct, _ = random_conditions(cell.pts, np.flatnonzero(cell.clear_of_obstacles), 512, np.random.default_rng(3))
     assert np.isclose(s[0], np.exp(-np.linalg.norm(ct - target, axis=1)).max()) and np.all(np.diff(s) <= 1e-9)
+
+
+def test_novel_conditions_are_those_no_training_grasp_shares():
+    """A held-out grasp whose thumb a training grasp of its object and scale shares is no test of
+    the thumb generator; one whose index is far from every training index is, for the index."""
+    from types import SimpleNamespace
+
+    from train.cvae_stage import novel_conditions
+
+    tips = np.zeros((5, 5, 3))
+    tips[:, 1] = [0.05, 0.0, 0.0]
+    tips[1, 1] = [0.05, 0.02, 0.0]  # held out: the training thumb, an index 2 cm away
+    tips[2, 0] = [0.0, 0.003, 0.0]  # held out: thumb 3 mm off (within the 5 mm tolerance)
+    tips[3] = tips[1]  # the same as row 1, but on another scale: no training grasp there
+    tips[4, 0] = [0.0, 0.0, 0.04]  # held out on the same object and scale, thumb 4 cm away
+    ds = SimpleNamespace(object_id=np.array(["a"] * 5), scale=np.array([[1, 1, 1]] * 3 + [[0.5, 1, 1]] + [[1, 1, 1]]))
+    split = SimpleNamespace(tips=tips, split=np.array(["train", "seen", "seen", "seen", "seen"]))
+    assert novel_conditions(ds, split, "thumb", 0.005).tolist() == [False, False, False, True, True]
+    assert novel_conditions(ds, split, "index", 0.005).tolist() == [False, True, False, True, False]
+    assert novel_conditions(ds, split, "both", 0.005).tolist() == [False, True, False, True, True]

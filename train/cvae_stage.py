@@ -36,10 +36,43 @@ def _loader(split, mask, batch: int, shuffle: bool, seed: int) -> DataLoader | N
     return DataLoader(data, batch_size=batch, shuffle=shuffle, generator=torch.Generator().manual_seed(seed))
 
 
+GIVEN_FINGERS = {"thumb": [0], "index": [1], "both": [0, 1]}
+"""The fingers each generator is given (thumb 0, index 1)."""
+
+
+def novel_conditions(ds, split, mode: str, tolerance_m: float) -> np.ndarray:
+    """(n,) bool: held-out grasps of training objects whose given fingers (``mode``) lie farther
+    than ``tolerance_m`` from the same fingers of every training grasp of that object at that
+    scale, in any context (for two fingers: the farther of the two).
+
+    The perturbation walk moves a few fingers at a time, so most of its grasps share their thumb
+    and index with a neighbour: measured on the paper dataset, the median held-out grasp's thumb
+    lies 0 mm from a training grasp's thumb of its cell, and 90 % within 3.5 mm. Completing such a
+    condition tests recall of the training set; only these "novel" conditions test completion
+    from a contact the generator has not seen on an object it has."""
+    f = GIVEN_FINGERS[mode]
+    keys = np.array([f"{o}@{tuple(np.round(s, 4))}" for o, s in zip(ds.object_id, ds.scale)])
+    train = split.split == "train"
+    novel = np.zeros(len(keys), bool)
+    for k in np.unique(keys[split.split == "seen"]):
+        rows = np.flatnonzero((keys == k) & (split.split == "seen"))
+        ref = split.tips[(keys == k) & train][:, f]  # (m, F, 3)
+        if len(ref) == 0:
+            novel[rows] = True
+            continue
+        d = np.linalg.norm(split.tips[rows][:, None, f] - ref[None], axis=-1).max(-1)  # (r, m)
+        novel[rows] = d.min(1) > tolerance_m
+    return novel
+
+
 def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int, manifests_root=None) -> dict:
     """Feasible fraction of ``cc['samples']`` completions per held-out grasp, per mode and split,
     and the fraction of the held-out grasps themselves that pass the same check (with the same IK
-    warm starts from the training grasps): what a perfect generator would score."""
+    warm starts from the training grasps): what a perfect generator would score.
+
+    Splits: ``seen`` (held-out grasps of training objects), ``unseen`` (held-out objects) and
+    ``seen_novel``: per mode, the held-out grasps of training objects whose given fingers are
+    farther than the IK tip tolerance from every training grasp's (:func:`novel_conditions`)."""
     train = split.split == "train"
     library = GraspLibrary(ds.contacts[train], ds.hand_q[train], ds.object_pose[train], ds.object_id[train])
     rng = np.random.default_rng(seed)
@@ -51,33 +84,48 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
             cells[key] = dataset_cell(ds.manifest, key, params, manifests_root)
         return cells[key]
 
-    out: dict = {}
-    for which in ("seen", "unseen"):
+    def draw(mask: np.ndarray) -> list[int]:
         rows = []
-        for key in sorted(set(ds.cell_key[split.split == which])):
-            idx = np.flatnonzero((ds.cell_key == key) & (split.split == which))
+        for key in sorted(set(ds.cell_key[mask])):
+            idx = np.flatnonzero((ds.cell_key == key) & mask)
             rows.extend(rng.permutation(idx)[: int(cc["eval_grasps_per_cell"])].tolist())
         cap = int(cc.get("eval_max_grasps", len(rows)))
-        rows = sorted(rng.permutation(rows)[:cap].tolist()) if len(rows) > cap else rows
-        by_mode = {}
-        for mode in MODES:
-            rates, t0 = [], time.perf_counter()
-            for i in tqdm(rows, desc=f"completions {which}/{mode}", leave=False):
-                cell = cell_of(ds.cell_key[i])
-                cloud = split.clouds[split.cloud_idx[i]]
-                f = feasible_completions(models[mode], cell, cloud, split.tips[i, :1], split.tips[i, 1:2],
-                                         int(cc["samples"]), seed + i, library, int(cc["check_restarts"]), check)
-                rates.append(float(f.mean()))
-            by_mode[mode] = {"rate": round(float(np.mean(rates)), 4) if rates else None, "grasps": len(rates),
-                             "checks_per_s": round(len(rates) * int(cc["samples"]) / max(time.perf_counter() - t0,
-                                                                                         1e-9), 2)}
+        return sorted(rng.permutation(rows)[:cap].tolist()) if len(rows) > cap else rows
+
+    def rate(mode: str, rows: list[int], which: str) -> dict:
+        rates, t0 = [], time.perf_counter()
+        for i in tqdm(rows, desc=f"completions {which}/{mode}", leave=False):
+            cell = cell_of(ds.cell_key[i])
+            cloud = split.clouds[split.cloud_idx[i]]
+            f = feasible_completions(models[mode], cell, cloud, split.tips[i, :1], split.tips[i, 1:2],
+                                     int(cc["samples"]), seed + i, library, int(cc["check_restarts"]), check)
+            rates.append(float(f.mean()))
+        return {"rate": round(float(np.mean(rates)), 4) if rates else None, "grasps": len(rates),
+                "checks_per_s": round(len(rates) * int(cc["samples"]) / max(time.perf_counter() - t0, 1e-9), 2)}
+
+    def summary(by_mode: dict, rows: list[int]) -> dict:
         ok = [m["rate"] for m in by_mode.values() if m["rate"] is not None]
         # the ceiling the check itself puts on these rates: the held-out grasps as they are
         recall = [bool(check_grasps(cell_of(ds.cell_key[i]), ds.contacts[i:i + 1], restarts=int(cc["check_restarts"]),
                                     candidates=check.candidates, exposed=check.exposed,
                                     seed=seed + i, library=library).feasible[0]) for i in rows]
-        out[which] = {"by_mode": by_mode, "mean": round(float(np.mean(ok)), 4) if ok else None,
-                      "check_recall_on_dataset_grasps": round(float(np.mean(recall)), 4) if recall else None}
+        return {"by_mode": by_mode, "mean": round(float(np.mean(ok)), 4) if ok else None,
+                "check_recall_on_dataset_grasps": round(float(np.mean(recall)), 4) if recall else None}
+
+    out: dict = {}
+    for which in ("seen", "unseen"):
+        rows = draw(split.split == which)
+        out[which] = summary({mode: rate(mode, rows, which) for mode in MODES}, rows)
+    tol = float(params.get("datagen", {}).get("ik", {}).get("tip_tolerance_m", 0.005))
+    by_mode, union = {}, set()
+    seen = split.split == "seen"
+    for mode in MODES:
+        novel = novel_conditions(ds, split, mode, tol)
+        rows = draw(novel)
+        by_mode[mode] = {**rate(mode, rows, "seen_novel"),
+                         "of_seen": round(float(novel[seen].mean()), 4) if seen.any() else None}
+        union.update(rows)
+    out["seen_novel"] = {**summary(by_mode, sorted(union)), "tolerance_m": tol}
     return out
 
 
