@@ -1,8 +1,9 @@
 """In-between states: parametric contexts ``NAME@VALUE`` that a pregrasp passes through.
 
 ``edge@0.5`` is a board half over a table edge, ``tilt@30`` a book pivoted 30 degrees out of a
-packed row. The dataset's contexts (:mod:`datagen.contexts`) hold only the start and the end of
-such motions; the score labels (``train.labels.states``) add these, so that the learned score
+packed row, ``flat@0.25`` an object lying on its largest face a quarter over a table edge. The
+dataset's contexts (:mod:`datagen.contexts`) hold only the start and the end of such motions;
+the score labels (``train.labels.states``) add these, so that the learned score
 can rise along the motion and MPPI has something to climb.
 
 They live apart from :mod:`datagen.contexts` because the dataset never uses them: its
@@ -51,7 +52,26 @@ def tilt(v, degrees: float):
     return P @ T, boxes
 
 
-STATES: dict[str, tuple[Callable, float, float]] = {"edge": (edge_at, 0.0, 0.9), "tilt": (tilt, 0.0, 60.0)}
+def flat_edge_at(v, overhang: float):
+    """The object lying on its largest face (its thinnest bounding-box axis vertical, its longest
+    along x), overhanging a table edge at x = 0 by ``overhang`` (a fraction of that length): a
+    box or board lying flat, as the ruler, cardboard and keyboard scenes start (0: flush with the
+    edge) and as sliding it out leaves it. The dataset's contexts keep every object upright in its
+    own frame, so without these states the score never sees a box lying on its side."""
+    v = np.asarray(v, float)
+    order = np.argsort(v.max(0) - v.min(0), kind="stable")  # thin, middle, long
+    R = np.zeros((3, 3))
+    R[0, order[2]], R[1, order[1]], R[2, order[0]] = 1.0, 1.0, 1.0
+    if np.linalg.det(R) < 0:
+        R[1] *= -1.0
+    T, boxes = edge_at(v @ R.T, overhang)
+    turn = np.eye(4)
+    turn[:3, :3] = R
+    return T @ turn, boxes
+
+
+STATES: dict[str, tuple[Callable, float, float]] = {"edge": (edge_at, 0.0, 0.9), "tilt": (tilt, 0.0, 60.0),
+                                                    "flat": (flat_edge_at, 0.0, 0.9)}
 """State name -> (placement function, lowest value, highest value)."""
 
 

@@ -34,15 +34,26 @@ class CertificationConfig:
 
 
 def energy_gain_untouched(mass_kg: float, inertia_body: np.ndarray, poses: np.ndarray, velocity: np.ndarray,
-                          angular: np.ndarray, touching: np.ndarray, g: float = 9.81) -> float:
+                          angular: np.ndarray, touching: np.ndarray, g: float = 9.81,
+                          com_local: np.ndarray | None = None) -> float:
     """Largest one-step growth (J) of the object's mechanical energy over steps in which no
-    fingertip touched it at either end. poses (T, 4, 4), velocity, angular (T, 3) world,
-    touching (T, 2) bool; ``inertia_body`` (3, 3) about the centre of mass, object axes."""
-    R = np.asarray(poses)[:, :3, :3]
+    fingertip touched it at either end. poses (T, 4, 4) object -> world, velocity (of the centre
+    of mass, as PhysX reports it), angular (T, 3) world, touching (T, 2) bool; ``inertia_body``
+    (3, 3) about the centre of mass, object axes; ``com_local`` (3,) the centre of mass in the
+    object frame (None: the frame's origin).
+
+    The potential energy must be the centre of mass's: a YCB mesh's origin sits at the bottom of
+    the upright object, 10 cm from the centre of mass of a cracker box lying on its side, and
+    there the 1.7 degrees it turns while settling untouched raise the origin 0.7 mm: 1.6 mJ of
+    "gain" against 1.4e-7 J for the centre of mass (measured), 16 times the bound."""
+    P = np.asarray(poses)
+    R = P[:, :3, :3]
+    com = np.zeros(3) if com_local is None else np.asarray(com_local, float)
+    height = (R @ com)[:, 2] + P[:, 2, 3]
     Iw = R @ np.asarray(inertia_body) @ np.swapaxes(R, 1, 2)
     w = np.asarray(angular, float)
     ke = 0.5 * mass_kg * (np.asarray(velocity) ** 2).sum(1) + 0.5 * np.einsum("ti,tij,tj->t", w, Iw, w)
-    pe = mass_kg * g * np.asarray(poses)[:, 2, 3]
+    pe = mass_kg * g * height
     e = ke + pe
     free = ~np.asarray(touching).any(1)
     both = free[1:] & free[:-1]
@@ -51,12 +62,13 @@ def energy_gain_untouched(mass_kg: float, inertia_body: np.ndarray, poses: np.nd
 
 
 def certify(record: dict, mass_kg: float, inertia_body: np.ndarray, replay_record: dict | None,
-            cfg: CertificationConfig, gravity=(0.0, 0.0, -9.81)) -> dict:
-    """Figures and pass/fail flags for one recorded rollout (see the module docstring). The pose's
-    translation stands in for the centre of mass in the potential energy (a constant offset in
-    the object frame only changes it by the rotation, which the tolerance covers for small objects)."""
+            cfg: CertificationConfig, gravity=(0.0, 0.0, -9.81), com_local: np.ndarray | None = None) -> dict:
+    """Figures and pass/fail flags for one recorded rollout (see the module docstring);
+    ``com_local`` (3,): the object's centre of mass in its frame, for the potential energy
+    (:func:`energy_gain_untouched`)."""
     gain = energy_gain_untouched(mass_kg, inertia_body, record["object_pose"], record["object_velocity"],
-                                 record["object_angular_velocity"], record["touching"], float(-gravity[2]))
+                                 record["object_angular_velocity"], record["touching"], float(-gravity[2]),
+                                 com_local)
     out = {
         "max_penetration_fingertip_object_m": float(np.max(record["pen_tip"], initial=0.0)),
         "max_penetration_object_environment_m": float(np.max(record["pen_env"], initial=0.0)),

@@ -30,10 +30,10 @@ def _expand(name, tmp_path, **kw):
 # --- manifests ----------------------------------------------------------------------------------
 
 def test_every_experiment_loads():
-    assert experiment_names() == ["ablation", "baseline", "ik_order", "main", "sanity", "scale"]
+    assert experiment_names() == ["ablation", "baseline", "ik_order", "ladder", "main", "sanity", "scale"]
     for n in experiment_names():
         _, m = load_experiment(n)
-        assert m.id == n and m.table == ("main" if n == "sanity" else n) and m.seeds == [0, 1, 2]
+        assert m.id == n and m.table == ("main" if n in ("sanity", "ladder") else n) and m.seeds == [0, 1, 2]
 
 
 def test_unknown_experiment_lists_the_valid_ones():

@@ -243,7 +243,7 @@ def test_all_scenarios_load_without_overlap():
 
     names = scenario_names()
     paper = {"bookshelf", "ruler", "keyboard", "cardboard", "plate", "food_container", "spice_rack", "pencil_box"}
-    assert paper <= set(names) and all(n in paper or n.startswith("sanity_") for n in names)
+    assert paper <= set(names) and all(n in paper or n.startswith(("sanity_", "ladder_")) for n in names)
     for n in names:
         s = load_scene(n, PARAMS)
         v = s.obj.vertices @ s.object_pose[:3, :3].T + s.object_pose[:3, 3]
@@ -528,3 +528,25 @@ def test_a_pad_pressing_on_a_flat_sheet_drags_it_only_when_it_grips_more_than_th
         w.step(np.stack([p, p + [0.08 * min(1.0, t / 50), 0.0, -0.04]]), np.array([False, True]))
     moved = float(w.object_pose()[0, 3] - T0[0, 3])
     assert (moved > 0.02) if slides else (abs(moved) < 1e-3)
+
+
+def test_untouched_energy_is_the_centre_of_mass_s_not_the_frame_origin_s():
+    """An object turning about its centre of mass at rest gains no potential energy, however far
+    its frame's origin sits from it (a YCB mesh's origin is at the bottom of the upright object);
+    lifting the centre of mass does gain it."""
+    from plan.certification import energy_gain_untouched
+
+    com = np.array([0.1, 0.0, 0.0])  # 10 cm from the origin, as on a cracker box lying down
+    centre = np.array([0.0, 0.0, 0.05])
+    poses = np.repeat(np.eye(4)[None], 20, 0)
+    for k, a in enumerate(np.radians(np.linspace(0.0, 2.0, 20))):
+        c, s = np.cos(a), np.sin(a)
+        poses[k, :3, :3] = [[c, 0, s], [0, 1, 0], [-s, 0, c]]  # about y: the origin rises 3.5 mm at 2 degrees
+        poses[k, :3, 3] = centre - poses[k, :3, :3] @ com
+    still, free = np.zeros((20, 3)), np.zeros((20, 2), bool)
+    I = np.eye(3) * 1e-3
+    assert energy_gain_untouched(0.4, I, poses, still, still, free) > 1e-4  # the origin would fail the bound
+    assert energy_gain_untouched(0.4, I, poses, still, still, free, com_local=com) < 1e-9
+    lifted = poses.copy()
+    lifted[:, 2, 3] += np.linspace(0.0, 0.002, 20)
+    assert energy_gain_untouched(0.4, I, lifted, still, still, free, com_local=com) > 0.4 * 9.81 * 0.002 / 20 * 0.9

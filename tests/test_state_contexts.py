@@ -31,6 +31,20 @@ def test_edge_state_overhangs_the_table_by_the_asked_fraction(overhang):
     assert beyond == pytest.approx(overhang * length, abs=1e-9)
 
 
+@pytest.mark.parametrize("overhang", [0.0, 0.25, 0.5])
+def test_flat_state_lays_the_object_on_its_largest_face_over_the_edge(overhang):
+    """The book (5 x 30 x 30 cm, standing on its 5 x 30 edge in its own frame) lies flat: 5 cm high,
+    resting on the table, a proper rotation, overhanging the edge by the asked fraction."""
+    ctx = make_any_context(f"flat@{overhang}", BOOK, [BOOK])
+    R = ctx.object_pose[:3, :3]
+    assert np.allclose(R @ R.T, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
+    w = _world(ctx, BOOK)
+    assert w[:, 2].min() == pytest.approx(0.0, abs=1e-9) and w[:, 2].max() == pytest.approx(0.05, abs=1e-9)
+    length = w[:, 0].max() - w[:, 0].min()
+    assert length == pytest.approx(0.3, abs=1e-9)
+    assert w[:, 0].max() - _table_edge_x(ctx) == pytest.approx(overhang * length, abs=1e-9)
+
+
 def test_edge_at_a_third_is_the_dataset_edge_context():
     a, b = make_any_context("edge@0.3333333333333333", BOOK), make_context("edge", BOOK)
     assert _table_edge_x(a) == pytest.approx(_table_edge_x(b), abs=1e-12)
@@ -62,7 +76,7 @@ def test_tilt_pivots_on_the_front_bottom_edge_and_comes_out_of_the_row(degrees):
 
 
 def test_bad_state_names_and_values_are_one_line_errors_naming_the_field():
-    with pytest.raises(UnknownNameError, match="unknown state context 'spin'.*edge, tilt"):
+    with pytest.raises(UnknownNameError, match="unknown state context 'spin'.*edge, flat, tilt"):
         make_any_context("spin@3", BOOK)
     with pytest.raises(StageError, match=r"train\.labels\.states.*'x' is not a number"):
         make_any_context("tilt@x", BOOK)

@@ -154,6 +154,19 @@ def test_add_an_object_and_retrain(tmp_path, hand):
     # the stage hands every CVAE setting to the model: predict_absent reaches the checkpoint
     g = load_model(tmp_path / "cvae" / "cvae_index.ckpt", "cvae", expect_hash=c2["params_hash"])
     assert p2["train"]["cvae"]["predict_absent"] and g.fingers == (0, 2, 3, 4)
+    # adding an in-between state labels that state's cells only; the others' shards stay as they were
+    from train.score_labels import run_score_labels
+
+    before = {f.name: f.read_bytes() for f in (tmp_path / "labels/shards").glob("*.npz")}
+    p3 = copy.deepcopy(p2)
+    p3["train"]["labels"]["states"] = ["flat@0.25"]
+    m3 = run_score_labels(p3, tmp_path / "datagen", tmp_path / "cvae", tmp_path / "labels")
+    t = json.loads((tmp_path / "labels" / "timings.json").read_text())
+    assert (t["cells_computed"], t["cells_resumed"]) == (2, 4)  # one flat cell per object and scale
+    assert {r["context_id"] for r in m3["cells"]} == {"table", "free", "flat@0.25"}
+    assert m3["params_hash"] != labels["params_hash"]  # the label set itself did change
+    for name, data in before.items():
+        assert (tmp_path / "labels/shards" / name).read_bytes() == data, name
 
 
 def test_exposed_projection_skips_occluded_faces(cell_and_batch):

@@ -216,6 +216,11 @@ def labels_hash(params: dict, cvae_hash: str, score_hash: str | None = None) -> 
     return stage_hash(params, "labels", "mining", upstream=f"{cvae_hash}/mined:{score_hash}")
 
 
+def _without_states(params: dict) -> dict:
+    """``params`` with an empty ``train.labels.states`` (what a shard's hash covers)."""
+    return {**params, "train": {**params["train"], "labels": {**params["train"]["labels"], "states": []}}}
+
+
 def run_score_labels(params: dict, dataset_dir: Path, cvae_dir: Path, out: Path, params_path=None,
                      manifests_root=None, score_dir: Path | None = None) -> dict:
     """Label every planned cell that has no current shard; write ``labels.json``; returns it.
@@ -241,15 +246,18 @@ def run_score_labels(params: dict, dataset_dir: Path, cvae_dir: Path, out: Path,
             raise StageError("score metrics missing (run the train_score stage first)", path=sm)
         score_hash = read_json_record(sm, {"params_hash": str}, format_version=None)["params_hash"]
     phash = labels_hash(params, cvae_hash, score_hash)
+    # a cell's labels do not depend on which other cells are labelled: its shard's hash leaves the
+    # state list out, so adding a state computes the new state's cells only and resumes the rest
+    shash = labels_hash(_without_states(params), cvae_hash, score_hash)
     out = Path(out)
     (out / SHARDS).mkdir(parents=True, exist_ok=True)
     cells = plan_label_cells(ds_m, params)
-    have = {c.key: r for c in cells if (r := _current(out, c, phash)) is not None}
+    have = {c.key: r for c in cells if (r := _current(out, c, shash)) is not None}
     todo = [c for c in cells if c.key not in have]
     if todo:
         (out / MANIFEST).unlink(missing_ok=True)
     root = str(manifests_root) if manifests_root else None
-    jobs = [_Job(c, params, phash, str(dataset_dir), str(cvae_dir), str(out), root,
+    jobs = [_Job(c, params, shash, str(dataset_dir), str(cvae_dir), str(out), root,
                  None if score_dir is None else str(score_dir)) for c in todo]
     results = make_executor(params.get("executor")).map(label_cell, jobs, desc="score labels")
     failed = {}
