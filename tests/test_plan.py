@@ -550,3 +550,36 @@ def test_untouched_energy_is_the_centre_of_mass_s_not_the_frame_origin_s():
     lifted = poses.copy()
     lifted[:, 2, 3] += np.linspace(0.0, 0.002, 20)
     assert energy_gain_untouched(0.4, I, lifted, still, still, free, com_local=com) > 0.4 * 9.81 * 0.002 / 20 * 0.9
+
+
+def test_a_fingertip_slides_the_ladder_box_over_the_edge_and_the_trajectory_certifies():
+    """The ladder scene's pregrasp is within the fingertip physics: the index pushing the lying
+    cracker box's end face towards the edge (its target ramped to 25 cm ahead over one stage)
+    slides it 2.5-5 cm, after which it rests with more than 2 cm overhanging, and the trajectory
+    passes the physical checks. (Measured with the paper models: from the index then put on
+    its top by the edge, 20 of 20 completions pass; the planner's search does not find it.)"""
+    from plan.certification import CertificationConfig
+    from plan.contact_graph import triangle_normals
+    from plan.fingertip_world import FingertipConfig, FingertipWorld
+    from plan.planner import physical_failure
+    from plan.rollout import Controls, PathSimulator
+    from plan.scene import load_scene
+
+    scene = load_scene("ladder_cracker_box_edge", PARAMS)
+    T0 = scene.object_pose
+    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    n = triangle_normals(tri) @ T0[:3, :3].T
+    c = tri.mean(1) @ T0[:3, :3].T + T0[:3, 3]
+    end = min(np.flatnonzero(n[:, 0] < -0.9), key=lambda i: abs(c[i, 1]))  # the face away from the edge
+    top = max(np.flatnonzero(n[:, 2] > 0.9), key=lambda i: c[i, 0])
+    pc = PARAMS["plan"]
+    sim = PathSimulator(FingertipWorld(scene, FingertipConfig.from_dict(pc.get("fingertip"))), tri,
+                        np.array([[top, end], [top, end]]), int(pc["steps_per_stage"]), int(pc.get("settle_steps", 0)))
+    K = int(pc["knots"])
+    knots = np.zeros((2, 2, K, 3))
+    knots[0, 1, :, 0] = np.linspace(0.0, 0.25, K)  # the index pushes along +x
+    r = sim.run(Controls(modes=np.array([1, 0]), bary=np.full((2, 2, 3), 1 / 3), knots=knots), record=True)
+    slid = r.final_pose[0, 3] - T0[0, 3]
+    assert 0.025 < slid < 0.05, slid
+    assert abs(r.final_pose[2, 3] - T0[2, 3]) < 2e-3  # still lying on the table, not tipped off
+    assert physical_failure(r.record, scene, CertificationConfig.from_dict(pc.get("certification"))) is None
