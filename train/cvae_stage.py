@@ -19,13 +19,13 @@ from datagen.grasp_check import check_grasps
 from datagen.grasp_library import GraspLibrary
 from pregrasp.errors import StageError
 from pregrasp.io.atomic_write import write_json
-from train.completion import CompletionCheck, dataset_cell, feasible_completions
+from train.completion import CompletionCheck, dataset_cell, feasible_completions, given_fingers
 from train.cvae import MODES, CvaeConfig
 from train.fitting import make_trainer, save_checkpoint, seed_all
 from train.grasp_split import make_split
 from train.inference import load_generators
 from train.lit_cvae import LitCvae
-from train.object_clouds import ObjectBank
+from train.object_clouds import ObjectBank, scale_key
 from train.train_params import stage_hash, train_section
 
 
@@ -34,10 +34,6 @@ def _loader(split, mask, batch: int, shuffle: bool, seed: int) -> DataLoader | N
         return None
     data = TensorDataset(torch.as_tensor(split.cloud_idx[mask]), torch.as_tensor(split.tips[mask]).float())
     return DataLoader(data, batch_size=batch, shuffle=shuffle, generator=torch.Generator().manual_seed(seed))
-
-
-GIVEN_FINGERS = {"thumb": [0], "index": [1], "both": [0, 1]}
-"""The fingers each generator is given (thumb 0, index 1)."""
 
 
 def novel_conditions(ds, split, mode: str, tolerance_m: float) -> np.ndarray:
@@ -50,8 +46,8 @@ def novel_conditions(ds, split, mode: str, tolerance_m: float) -> np.ndarray:
     lies 0 mm from a training grasp's thumb of its cell, and 90 % within 3.5 mm. Completing such a
     condition tests recall of the training set; only these "novel" conditions test completion
     from a contact the generator has not seen on an object it has."""
-    f = GIVEN_FINGERS[mode]
-    keys = np.array([f"{o}@{tuple(np.round(s, 4))}" for o, s in zip(ds.object_id, ds.scale)])
+    f = np.flatnonzero(given_fingers(mode))
+    keys = np.array([scale_key(o, s) for o, s in zip(ds.object_id, ds.scale)])
     train = split.split == "train"
     novel = np.zeros(len(keys), bool)
     for k in np.unique(keys[split.split == "seen"]):
