@@ -97,7 +97,11 @@ train:
     from_dataset: 0.5     # fraction of conditions taken from dataset grasps (rest: random surface points)
     free_context: true    # also label every (object, scale) with no environment (the s_n input)
     states: []            # and in these in-between states, NAME@VALUE: edge@0.5 (half over a table edge),
-                          # tilt@30 (pivoted 30 deg out of a packed row); datagen/state_contexts.py
+                          # tilt@30 (pivoted 30 deg out of a packed row), flat@0.2 (lying on its largest
+                          # face, a fifth over a table edge); datagen/state_contexts.py
+    state_grasps: dataset # a state cell's grasp-drawn conditions: dataset (the object's, all contexts) or
+    state_seeds: 3        # certified (this many grasps the seed search certifies in the state)
+    state_per_cell: null  # conditions per state cell (null: per_cell)
     check_restarts: 16
   mining:                 # a hard-negative label round (train/label_mining.py): `train labels --score DIR`
     per_cell: 6           # conditions labelled per cell: those the score function ranks highest ...

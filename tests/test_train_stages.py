@@ -11,6 +11,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from pregrasp.errors import StageError  # noqa: E402
 from pregrasp.params import resolve_params  # noqa: E402
 
 BASE = resolve_params("params.yaml", "smoke")
@@ -167,6 +168,16 @@ def test_add_an_object_and_retrain(tmp_path, hand):
     assert m3["params_hash"] != labels["params_hash"]  # the label set itself did change
     for name, data in before.items():
         assert (tmp_path / "labels/shards" / name).read_bytes() == data, name
+    # state cells drawn from grasps certified in the state: only they are labelled again
+    p4 = copy.deepcopy(p3)
+    p4["train"]["labels"].update({"state_grasps": "certified", "state_per_cell": 5})
+    m4 = run_score_labels(p4, tmp_path / "datagen", tmp_path / "cvae", tmp_path / "labels")
+    t = json.loads((tmp_path / "labels" / "timings.json").read_text())
+    assert (t["cells_computed"], t["cells_resumed"]) == (2, 4)
+    assert {(r["context_id"] == "flat@0.25", r["n_labels"]) for r in m4["cells"]} == {(True, 5), (False, 3)}
+    p4["train"]["labels"]["state_grasps"] = "nearby"
+    with pytest.raises(StageError, match="train.labels.state_grasps"):
+        run_score_labels(p4, tmp_path / "datagen", tmp_path / "cvae", tmp_path / "labels")
 
 
 def test_exposed_projection_skips_occluded_faces(cell_and_batch):

@@ -127,6 +127,28 @@ def _state_geometry(c: LabelCell, bank):
     return make_any_context(c.context_id, obj.vertices, [v for v, _ in obj.parts])
 
 
+STATE_GRASPS = ("dataset", "certified")
+"""Where a state cell's grasp-drawn conditions come from (``train.labels.state_grasps``): the
+object's dataset grasps of every context, or grasps the datagen seed search certifies in the
+state itself."""
+
+
+def _certified_in_state(cell, params: dict) -> np.ndarray:
+    """(m, 5, 3) contacts, object frame, of up to ``train.labels.state_seeds`` grasps the datagen
+    seed search certifies in a state cell (``cell``, a PreparedCell with the state's geometry).
+
+    The dataset's grasps are all of the object upright; lying flat on a table (``flat@V``) most
+    of them press a face that lies on the table (the cracker box: none of its 640 grasps at scale
+    1 has all five contacts exposed a fifth of its length over the edge), so a state cell drawn
+    from them sees almost no positive."""
+    from datagen.seed_search import find_seeds
+
+    lc = params["train"]["labels"]
+    found, _ = find_seeds(cell, int(lc.get("state_seeds", 3)),
+                          max_rounds=int(params.get("datagen", {}).get("seed_rounds", 90)))
+    return np.stack([cell.pts[np.asarray(a[0])] for a in found]) if found else np.zeros((0, 5, 3))
+
+
 def label_cell(job: _Job) -> dict:
     """Worker: label one cell and write its shard; returns its record."""
     from datagen.cell import PreparedCell
@@ -144,6 +166,9 @@ def label_cell(job: _Job) -> dict:
     # a dataset cell draws from its own grasps; 'free' and the states, which no dataset cell holds,
     # from every grasp of the object at this scale
     own = np.flatnonzero(same & (ds.cell_key == c.key)) if c.context_id in DATASET_CONTEXTS else np.flatnonzero(same)
+    pool = ds.contacts[own]  # (m, 5, 3) the grasps conditions are drawn from
+    if is_state(c.context_id) and lc.get("state_grasps", "dataset") == "certified":
+        pool = _certified_in_state(cell, job.params)
     rng = np.random.default_rng(c.seed)
     eligible = np.flatnonzero(cell.clear_of_obstacles)
     if job.score_dir is not None:
@@ -156,14 +181,14 @@ def label_cell(job: _Job) -> dict:
         n = len(modes)
         from_ds = np.zeros(n, bool)
     else:
-        n = int(lc["per_cell"])
+        n = int(lc.get("state_per_cell") or lc["per_cell"]) if is_state(c.context_id) else int(lc["per_cell"])
         modes = rng.integers(len(MODES), size=n)
-        from_ds = (rng.random(n) < float(lc["from_dataset"])) & (len(own) > 0)
+        from_ds = (rng.random(n) < float(lc["from_dataset"])) & (len(pool) > 0)
         thumb, index = np.zeros((n, 3)), np.zeros((n, 3))
         for i in range(n):
             if from_ds[i]:
-                g = own[rng.integers(len(own))]
-                thumb[i], index[i] = ds.contacts[g, 0], ds.contacts[g, 1]
+                g = rng.integers(len(pool))
+                thumb[i], index[i] = pool[g, 0], pool[g, 1]
             else:
                 thumb[i], index[i] = cell.pts[eligible[rng.integers(len(eligible), size=2)]]
     labels = np.zeros(n)
@@ -216,9 +241,16 @@ def labels_hash(params: dict, cvae_hash: str, score_hash: str | None = None) -> 
     return stage_hash(params, "labels", "mining", upstream=f"{cvae_hash}/mined:{score_hash}")
 
 
-def _without_states(params: dict) -> dict:
-    """``params`` with an empty ``train.labels.states`` (what a shard's hash covers)."""
-    return {**params, "train": {**params["train"], "labels": {**params["train"]["labels"], "states": []}}}
+STATE_ONLY = ("state_grasps", "state_seeds", "state_per_cell")
+"""``train.labels`` keys that change only the state cells' labels."""
+
+
+def _shard_params(params: dict, state: bool) -> dict:
+    """``params`` as one shard's hash covers them: without the state list (a cell's labels do not
+    depend on which other cells are labelled), and for a dataset or free cell without the
+    options that only change state cells."""
+    lab = {k: v for k, v in params["train"]["labels"].items() if state or k not in STATE_ONLY}
+    return {**params, "train": {**params["train"], "labels": {**lab, "states": []}}}
 
 
 def run_score_labels(params: dict, dataset_dir: Path, cvae_dir: Path, out: Path, params_path=None,
@@ -246,18 +278,21 @@ def run_score_labels(params: dict, dataset_dir: Path, cvae_dir: Path, out: Path,
             raise StageError("score metrics missing (run the train_score stage first)", path=sm)
         score_hash = read_json_record(sm, {"params_hash": str}, format_version=None)["params_hash"]
     phash = labels_hash(params, cvae_hash, score_hash)
-    # a cell's labels do not depend on which other cells are labelled: its shard's hash leaves the
-    # state list out, so adding a state computes the new state's cells only and resumes the rest
-    shash = labels_hash(_without_states(params), cvae_hash, score_hash)
+    # adding a state computes the new state's cells only and resumes the rest (_shard_params)
+    lc = params["train"]["labels"]
+    if lc.get("state_grasps", "dataset") not in STATE_GRASPS:
+        raise StageError(f"expected one of {', '.join(STATE_GRASPS)}, got {lc.get('state_grasps')!r}",
+                         path=params_path, field="train.labels.state_grasps")
+    shash = {s: labels_hash(_shard_params(params, s), cvae_hash, score_hash) for s in (False, True)}
     out = Path(out)
     (out / SHARDS).mkdir(parents=True, exist_ok=True)
     cells = plan_label_cells(ds_m, params)
-    have = {c.key: r for c in cells if (r := _current(out, c, shash)) is not None}
+    have = {c.key: r for c in cells if (r := _current(out, c, shash[is_state(c.context_id)])) is not None}
     todo = [c for c in cells if c.key not in have]
     if todo:
         (out / MANIFEST).unlink(missing_ok=True)
     root = str(manifests_root) if manifests_root else None
-    jobs = [_Job(c, params, shash, str(dataset_dir), str(cvae_dir), str(out), root,
+    jobs = [_Job(c, params, shash[is_state(c.context_id)], str(dataset_dir), str(cvae_dir), str(out), root,
                  None if score_dir is None else str(score_dir)) for c in todo]
     results = make_executor(params.get("executor")).map(label_cell, jobs, desc="score labels")
     failed = {}
