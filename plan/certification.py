@@ -61,14 +61,14 @@ def energy_gain_untouched(mass_kg: float, inertia_body: np.ndarray, poses: np.nd
     return float(gains.max(initial=0.0))
 
 
-def certify(record: dict, mass_kg: float, inertia_body: np.ndarray, replay_record: dict | None,
-            cfg: CertificationConfig, gravity=(0.0, 0.0, -9.81), com_local: np.ndarray | None = None) -> dict:
-    """Figures and pass/fail flags for one recorded rollout (see the module docstring);
-    ``com_local`` (3,): the object's centre of mass in its frame, for the potential energy
-    (:func:`energy_gain_untouched`)."""
-    gain = energy_gain_untouched(mass_kg, inertia_body, record["object_pose"], record["object_velocity"],
+def certify(record: dict, obj, replay_record: dict | None, cfg: CertificationConfig,
+            gravity=(0.0, 0.0, -9.81)) -> dict:
+    """Figures and pass/fail flags for one recorded rollout (see the module docstring) of the
+    object ``obj`` (a :class:`~pregrasp.geometry.processed_object.ProcessedObject`: its mass,
+    inertia and centre of mass, which :func:`energy_gain_untouched` needs together)."""
+    gain = energy_gain_untouched(obj.mass_kg, obj.inertia, record["object_pose"], record["object_velocity"],
                                  record["object_angular_velocity"], record["touching"], float(-gravity[2]),
-                                 com_local)
+                                 obj.center_of_mass)
     out = {
         "max_penetration_fingertip_object_m": float(np.max(record["pen_tip"], initial=0.0)),
         "max_penetration_object_environment_m": float(np.max(record["pen_env"], initial=0.0)),

@@ -91,7 +91,7 @@ def chosen_outcome(outcomes: list[PathOutcome]) -> PathOutcome | None:
 def physical_failure(record: dict, scene, cfg: CertificationConfig) -> str | None:
     """Why a recorded trajectory fails the certification's physical checks (penetration, no
     telekinesis, at rest; the replay is checked once for the reported path), or None."""
-    c = certify(record, scene.obj.mass_kg, scene.obj.inertia, None, cfg, com_local=scene.obj.center_of_mass)
+    c = certify(record, scene.obj, None, cfg)
     why = []
     if not c["penetration_ok"]:
         deepest = max(c["max_penetration_fingertip_object_m"], c["max_penetration_object_environment_m"])
@@ -288,8 +288,7 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
     if chosen is not None:
         fresh = FingertipWorld(scene, tip_cfg)  # the replay, too, in a world of its own
         replay = path_sim(fresh, chosen.nodes).run(chosen.controls, record=True)
-        result.certification = certify(chosen.rollout.record, scene.obj.mass_kg, scene.obj.inertia, replay.record,
-                                       ccfg, com_local=scene.obj.center_of_mass)
+        result.certification = certify(chosen.rollout.record, scene.obj, replay.record, ccfg)
     t_motion = time.perf_counter()
     result.motion = hand_motion(scene, chosen, pc, tip_cfg.radius_m)
     t_motion = time.perf_counter() - t_motion

@@ -167,8 +167,7 @@ def test_certification_flags_telekinesis_and_passes_physics(world):
     sim = _sim(scene, w, [[a, b], [a, b]])
     c = Controls(modes=np.array([0, 0]), bary=np.full((2, 2, 3), 1 / 3), knots=np.zeros((2, 2, 3, 3)))
     honest = sim.run(c, record=True)
-    cert = certify(honest.record, scene.obj.mass_kg, scene.obj.inertia, sim.run(c, record=True).record,
-                   CertificationConfig())
+    cert = certify(honest.record, scene.obj, sim.run(c, record=True).record, CertificationConfig())
     assert cert["no_telekinesis"] and cert["replay_ok"] and cert["penetration_ok"]
     # constructed telekinesis: lift the object by a force on the object itself, no finger touching
     from plan.fingertip_world import contact_summary
@@ -188,7 +187,7 @@ def test_certification_flags_telekinesis_and_passes_physics(world):
         for k in ("touching", "pen_tip", "pen_env"):
             rec[k].append(cs[k])
     rec = {k: np.asarray(v) for k, v in rec.items()}
-    bad = certify(rec, scene.obj.mass_kg, scene.obj.inertia, None, CertificationConfig())
+    bad = certify(rec, scene.obj, None, CertificationConfig())
     assert not bad["no_telekinesis"] and not bad["certified"]
     assert rec["object_pose"][-1][2, 3] > rec["object_pose"][0][2, 3] + 0.01
     # the planner's gate names what failed
