@@ -1,10 +1,11 @@
 """Environmental contexts: where an object sits and which boxes surround it.
 
-A context places the object at rest on a table (its lowest point on the table top, z = 0,
-object frame axes aligned with the world) and adds obstacle boxes relative to its scaled
-bounding box: a wall behind it, neighbours beside it, a shelf above it, or the table edge
-under it. The context is stored with every grasp, so training can recompute occlusion and the
-per-point distance to the environment.
+A context places the object at rest on a table (its lowest point on the table top, z = 0) and
+adds obstacle boxes relative to its scaled bounding box: a wall behind it, neighbours beside
+it, a shelf above it, or the table edge under it. Most contexts keep the object upright (its
+frame's axes aligned with the world); ``lying`` and ``lying_edge`` lay it on its largest face,
+as a box, board or book lies before a slide over a table edge. The context is stored with
+every grasp, so training can recompute occlusion and the per-point distance to the environment.
 """
 
 from __future__ import annotations
@@ -85,13 +86,46 @@ def shelf(v):
     return T, [_table(), _box([0.0, 0.0, hi[2] + clearance + 0.01], [0.4, 0.4, 0.01])]
 
 
+def lay_flat(v) -> np.ndarray:
+    """Rotation (3, 3), object -> world, laying the object on its largest face: its thinnest
+    bounding-box axis vertical, its longest along x (ties keep the frame's order)."""
+    v = np.asarray(v, float)
+    order = np.argsort(v.max(0) - v.min(0), kind="stable")  # thin, middle, long
+    R = np.zeros((3, 3))
+    R[0, order[2]], R[1, order[1]], R[2, order[0]] = 1.0, 1.0, 1.0
+    if np.linalg.det(R) < 0:
+        R[1] *= -1.0
+    return R
+
+
+def lying_placed(v, place: Callable):
+    """``place`` (one of the upright contexts) applied to the object laid on its largest face."""
+    R = lay_flat(v)
+    T, boxes = place(np.asarray(v, float) @ R.T)
+    turn = np.eye(4)
+    turn[:3, :3] = R
+    return T @ turn, boxes
+
+
+def lying(v):
+    """On its largest face on the table: a lying box is often too wide to grasp from above."""
+    return lying_placed(v, table)
+
+
+def lying_edge(v):
+    """On its largest face, its longest axis over a table edge at x = 0 by a third of that length:
+    where a slide over the edge leaves a box or board (the ruler, cardboard and keyboard scenes)."""
+    return lying_placed(v, edge)
+
+
 def free(v):
     """No environment at all: the score function's context-free input (paper Eq. 1, s_n)."""
     T, lo, hi = _place(v)
     return T, []
 
 
-CONTEXTS: dict[str, Callable] = {"free": free, "table": table, "wall": wall, "slot": slot, "edge": edge, "shelf": shelf}
+CONTEXTS: dict[str, Callable] = {"free": free, "table": table, "wall": wall, "slot": slot, "edge": edge, "shelf": shelf,
+                                  "lying": lying, "lying_edge": lying_edge}
 
 
 def make_context(context_id: str, vertices: np.ndarray, parts=None) -> ContextGeometry:

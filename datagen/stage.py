@@ -164,10 +164,11 @@ def plan_cells(params: dict, manifests_root: Path | None = None, params_path: st
     return cells
 
 
-SEED_ORDER = ("table", "edge", "shelf", "wall", "slot")
+SEED_ORDER = ("table", "edge", "shelf", "wall", "slot", "lying_edge", "lying")
 """Contexts in the order the stage computes them: a cell takes its seeds from the cells of the
 same object and scale in the contexts before its own (see :mod:`datagen.generation`); the table
-goes first, the most confined contexts last. Contexts not listed come after all of these."""
+goes first, then the most confined upright contexts, then the lying ones (last, so that adding
+them leaves every upright cell as it was). Contexts not listed come after all of these."""
 
 
 def _context_rank(context_id: str) -> int:

@@ -17,7 +17,17 @@ from collections.abc import Callable
 
 import numpy as np
 
-from datagen.contexts import CONTEXTS, GAP_M, TABLE_HALF, ContextGeometry, _box, _place, _table, make_context
+from datagen.contexts import (
+    CONTEXTS,
+    GAP_M,
+    TABLE_HALF,
+    ContextGeometry,
+    _box,
+    _place,
+    _table,
+    lying_placed,
+    make_context,
+)
 from pregrasp.errors import StageError, UnknownNameError
 
 FIELD = "train.labels.states"
@@ -53,21 +63,10 @@ def tilt(v, degrees: float):
 
 
 def flat_edge_at(v, overhang: float):
-    """The object lying on its largest face (its thinnest bounding-box axis vertical, its longest
-    along x), overhanging a table edge at x = 0 by ``overhang`` (a fraction of that length): a
-    box or board lying flat, as the ruler, cardboard and keyboard scenes start (0: flush with the
-    edge) and as sliding it out leaves it. The dataset's contexts keep every object upright in its
-    own frame, so without these states the score never sees a box lying on its side."""
-    v = np.asarray(v, float)
-    order = np.argsort(v.max(0) - v.min(0), kind="stable")  # thin, middle, long
-    R = np.zeros((3, 3))
-    R[0, order[2]], R[1, order[1]], R[2, order[0]] = 1.0, 1.0, 1.0
-    if np.linalg.det(R) < 0:
-        R[1] *= -1.0
-    T, boxes = edge_at(v @ R.T, overhang)
-    turn = np.eye(4)
-    turn[:3, :3] = R
-    return T @ turn, boxes
+    """The object lying on its largest face (:func:`datagen.contexts.lay_flat`), overhanging a
+    table edge at x = 0 by ``overhang`` (a fraction of its longest length): 0 is flush with the
+    edge (the ruler, cardboard and keyboard scenes' start); 1/3 is the dataset's ``lying_edge``."""
+    return lying_placed(v, lambda w: edge_at(w, overhang))
 
 
 STATES: dict[str, tuple[Callable, float, float]] = {"edge": (edge_at, 0.0, 0.9), "tilt": (tilt, 0.0, 60.0),

@@ -101,3 +101,31 @@ def test_label_cells_add_one_cell_per_object_scale_and_state():
     params["train"]["labels"]["states"] = ["tilt@75"]
     with pytest.raises(StageError, match="outside"):
         plan_label_cells(ds, params)
+
+
+@pytest.mark.parametrize("context", ["lying", "lying_edge"])
+def test_lying_contexts_lay_the_object_on_its_largest_face(context):
+    """The dataset's lying contexts: a proper rotation putting the book's 5 cm axis vertical and a
+    30 cm one along x, resting on the table; ``lying_edge`` is the ``flat@1/3`` state."""
+    ctx = make_context(context, BOOK, [BOOK])
+    R = ctx.object_pose[:3, :3]
+    assert np.allclose(R @ R.T, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
+    w = _world(ctx, BOOK)
+    assert w[:, 2].min() == pytest.approx(0.0, abs=1e-9) and w[:, 2].max() == pytest.approx(0.05, abs=1e-9)
+    assert w[:, 0].max() - w[:, 0].min() == pytest.approx(0.3, abs=1e-9)
+    beyond = w[:, 0].max() - _table_edge_x(ctx)
+    if context == "lying":
+        assert beyond < 0.0  # all of it on the table
+    else:
+        assert beyond == pytest.approx(0.1, abs=1e-9)
+        np.testing.assert_allclose(ctx.object_pose, make_any_context("flat@0.3333333333333333", BOOK).object_pose,
+                                   atol=1e-12)
+
+
+def test_lying_contexts_come_after_every_upright_one():
+    """Adding the lying contexts must leave the upright cells as they were: they take seeds from
+    earlier contexts only, so the lying ones run last."""
+    from datagen.stage import SEED_ORDER
+
+    upright = [SEED_ORDER.index(c) for c in ("table", "edge", "shelf", "wall", "slot")]
+    assert max(upright) < min(SEED_ORDER.index(c) for c in ("lying", "lying_edge"))

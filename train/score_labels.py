@@ -137,10 +137,11 @@ def _certified_in_state(cell, params: dict) -> np.ndarray:
     """(m, 5, 3) contacts, object frame, of up to ``train.labels.state_seeds`` grasps the datagen
     seed search certifies in a state cell (``cell``, a PreparedCell with the state's geometry).
 
-    The dataset's grasps are all of the object upright; lying flat on a table (``flat@V``) most
-    of them press a face that lies on the table (the cracker box: none of its 640 grasps at scale
-    1 has all five contacts exposed a fifth of its length over the edge), so a state cell drawn
-    from them sees almost no positive."""
+    Measured on a dataset of upright contexts only: lying flat on a table (``flat@V``) most of
+    its grasps press a face that lies on the table (the cracker box: none of its 640 grasps at
+    scale 1 has all five contacts exposed a fifth of its length over the edge), so a state cell
+    drawn from them sees almost no positive. The ``lying`` contexts put lying grasps in the
+    dataset itself."""
     from datagen.seed_search import find_seeds
 
     lc = params["train"]["labels"]
