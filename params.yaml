@@ -201,7 +201,7 @@ profiles:
       seed_library:
         objects: [002_master_chef_can, 004_sugar_box, 010_potted_meat_can, 013_apple, 021_bleach_cleanser,
                   056_tennis_ball, 061_foam_brick, cylinder_tall]
-      contexts: [table, wall, slot, edge, shelf, lying, lying_edge]
+      contexts: [table, wall, slot, edge, shelf, lying, lying_edge]   # the last two on their largest face (datagen/contexts.py)
       scales: [[1.0, 1.0, 1.0], [0.75, 0.75, 0.75], [0.5, 1.0, 1.0], [1.0, 0.5, 1.0], [1.0, 1.0, 0.5]]
       grasps_per_cell: 160
     train:                # sized for 2 cores (timings in the training note)
