@@ -137,6 +137,17 @@ def test_add_an_object_and_retrain(tmp_path, hand):
     assert ev["completion_feasibility"]["seen"]["by_mode"]["both"]["grasps"] >= 1
     novel = ev["completion_feasibility"]["seen_novel"]["by_mode"]
     assert all(0 <= b["of_seen"] <= 1 and (b["rate"] is None) == (b["grasps"] == 0) for b in novel.values())
+    # generators of this dataset on another (other certification settings): refused, unless asked for
+    from datagen.stage import run_datagen
+
+    other = copy.deepcopy(p1)
+    other["datagen"]["f_min_N"] = 0.6
+    run_datagen(other, tmp_path / "datagen_other")
+    with pytest.raises(StageError, match="params_hash"):
+        evaluate_generators(p1, tmp_path / "datagen_other", tmp_path / "cvae_again")
+    cross = evaluate_generators(p1, tmp_path / "datagen_other", tmp_path / "cvae_again", max_grasps=2,
+                                other_dataset=True)
+    assert cross["generators_dataset_params_hash"] == c1["dataset_params_hash"] != cross["dataset_params_hash"]
     p2 = _tiny(["036_wood_block", "book"])
     d2, c2, s2 = _pipeline(p2, tmp_path)
     assert d2["skipped"] == ["036_wood_block__table__s1.000-1.000-1.000"]

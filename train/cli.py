@@ -30,7 +30,7 @@ def _cvae_eval(args) -> int:
     from train.cvae_stage import evaluate_generators
 
     m = evaluate_generators(_params(args), Path(args.dataset), Path(args.cvae), args.grasps_per_cell,
-                            args.max_grasps, params_path=args.params)
+                            args.max_grasps, params_path=args.params, other_dataset=args.other_dataset)
     write_json(Path(args.out), m)
     cf = m["completion_feasibility"]
     print(f"cvae-eval: completion feasibility seen {cf['seen']['mean']}, unseen {cf['unseen']['mean']} "
@@ -95,6 +95,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--cvae", default="data/train/cvae")
     q.add_argument("--grasps-per-cell", type=int, default=3, help="held-out grasps drawn per cell")
     q.add_argument("--max-grasps", type=int, default=120, help="at most this many per split")
+    q.add_argument("--other-dataset", action="store_true",
+                   help="generators trained on another dataset (compare two chains on this draw; "
+                        "the unseen-object split is the clean comparison)")
     q.set_defaults(func=_cvae_eval)
     q = s.add_parser("labels", help="score labels from CVAE completions checked in context (resumes)")
     common(q)

@@ -17,6 +17,7 @@ from tqdm import tqdm
 from datagen.dataset import load_dataset
 from datagen.grasp_check import check_grasps
 from datagen.grasp_library import GraspLibrary
+from datagen.shard_io import read_json_record
 from pregrasp.errors import StageError
 from pregrasp.io.atomic_write import write_json
 from train.completion import CompletionCheck, dataset_cell, feasible_completions, given_fingers
@@ -185,12 +186,18 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
 
 
 def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_per_cell: int | None = None,
-                        max_grasps: int | None = None, params_path=None, manifests_root=None) -> dict:
+                        max_grasps: int | None = None, params_path=None, manifests_root=None,
+                        other_dataset: bool = False) -> dict:
     """Completion feasibility of the saved generators in ``cvae_dir`` on ``dataset_dir``'s hold-out
     split: the split, check and seed of :func:`run_train_cvae`, with ``grasps_per_cell`` and
     ``max_grasps`` (default: ``train.cvae``'s) in place of its evaluation size. The training run's
     evaluation draws few conditions (28 unseen on the paper profile, each scoring about 0 or 1), so
-    two generators are better compared on a larger draw than on their own metrics."""
+    two generators are better compared on a larger draw than on their own metrics.
+
+    ``other_dataset``: the generators were trained on another dataset (to compare two chains on
+    one draw); they are checked against the dataset their ``metrics.json`` names instead of this
+    one. Only the unseen-object split is then a clean comparison: held-out grasps of training
+    objects are drawn per grasp, so this dataset's may include grasps the other one trained on."""
     tc = train_section(params, params_path)
     cc = dict(tc["cvae"])
     if grasps_per_cell is not None:
@@ -198,10 +205,18 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
     if max_grasps is not None:
         cc["eval_max_grasps"] = int(max_grasps)
     ds = load_dataset(dataset_dir)
-    models = {m: g.eval() for m, g in load_generators(params, Path(cvae_dir), ds.params_hash).items()}
+    trained_on = ds.params_hash
+    if other_dataset:
+        mpath = Path(cvae_dir) / "metrics.json"
+        if not mpath.is_file():
+            raise StageError("generator metrics missing (they name the dataset the generators were trained on)",
+                             path=mpath)
+        trained_on = read_json_record(mpath, {"dataset_params_hash": str}, format_version=None)["dataset_params_hash"]
+    models = {m: g.eval() for m, g in load_generators(params, Path(cvae_dir), trained_on).items()}
     split = _split(ds, params, tc, cc, manifests_root)
     t0 = time.perf_counter()
     rates = completion_rates(models, ds, split, params, cc, int(tc["seed"]), manifests_root)
     return {"completion_feasibility": rates, "eval_grasps_per_cell": int(cc["eval_grasps_per_cell"]),
             "eval_max_grasps": int(cc.get("eval_max_grasps", 0)), "eval_s": round(time.perf_counter() - t0, 2),
-            "cvae_dir": str(cvae_dir), "dataset_params_hash": ds.params_hash}
+            "cvae_dir": str(cvae_dir), "dataset_params_hash": ds.params_hash,
+            "generators_dataset_params_hash": trained_on}
