@@ -56,7 +56,9 @@ def _plan(args) -> int:
         print(f"  path {k + 1}/{params['plan']['budget_paths']}: score {o.path_score:.3f}, MPPI cost {o.cost:.3f}, "
               f"final mode {o.final_mode}, r_suc {o.r_suc:.2f} ({o.wall_s:.1f} s)"
               + (f"; rejected: {o.rejected}" if o.rejected else "")
-              + (f"; exploded: {o.exploded}" if o.exploded else ""),
+              + (f"; exploded: {o.exploded}" if o.exploded else "")
+              + (f"; chosen of {len(o.verified)} rollouts by their completions "
+                 "(" + ", ".join(f"{v['r_select']:.2f}" for v in o.verified) + ")" if o.verified else ""),
               flush=True)
 
     r = plan_scene(scene, models, params, int(args.seed), progress)

@@ -119,15 +119,18 @@ def drag_noise(rng: np.random.Generator, samples: int, stages: int, knots: int, 
     return d * ramp[:, None]
 
 
-def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, rng: np.random.Generator):
-    """MPPI on one path; returns (best controls, best cost, cost history per iteration (I, S))."""
+def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, rng: np.random.Generator,
+             keep: int = 1):
+    """MPPI on one path; returns (best controls, best cost, cost history per iteration (I, S),
+    elite): ``elite`` lists (cost, controls) of the ``keep`` cheapest rollouts that ran, over all
+    iterations, cheapest first (its first entry is the best)."""
     N = len(sim.pairs)
     T0 = scene.object_pose
     inward = np.stack([[-(T0[:3, :3] @ sim.tri_normals[sim.pairs[i, f]]) for f in (0, 1)] for i in range(N)])
     mean_knots = np.repeat((cfg.press_m * inward)[:, :, None, :], knots, axis=2)  # (N, 2, K, 3)
     mean_logits = np.zeros((N, 2, 3))
     mode_p = np.full((N, 3), 1.0 / 3.0)
-    best, best_cost, history = None, np.inf, []
+    best, best_cost, history, pool = None, np.inf, [], []
     for _ in range(cfg.iterations):
         S = cfg.samples
         kn = mean_knots[None] + cfg.noise_m * rng.normal(size=(S, *mean_knots.shape))
@@ -148,6 +151,7 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
             J[ran] = rollout_costs([r for r in rolls if r is not None], score_fn, scene, cfg)
         J += np.where(valid, 0.0, 10.0)
         history.append(J)
+        pool.extend((float(J[i]), len(pool) + n, ctrls[i]) for n, i in enumerate(np.flatnonzero(ran)))
         k = int(np.argmin(J))
         if ran[k] and J[k] < best_cost:
             best, best_cost = ctrls[k], float(J[k])
@@ -157,7 +161,8 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
         onehot = np.eye(3)[modes]  # (S, N, 3)
         mode_p = (1 - cfg.mode_learning_rate) * mode_p + cfg.mode_learning_rate * np.einsum("s,snk->nk", w, onehot)
         mode_p /= mode_p.sum(1, keepdims=True)
-    return best, best_cost, np.asarray(history)
+    elite = [(c, ctrl) for c, _, ctrl in sorted(pool, key=lambda e: e[:2])[:max(int(keep), 1)]]
+    return best, best_cost, np.asarray(history), elite
 
 
 __all__ = ["MODE_ACTIVE", "MppiConfig", "drag_noise", "optimize", "rollout_costs", "rollout_weights"]

@@ -64,6 +64,7 @@ class PathOutcome:
     exploded: str | None = None  # the simulation error that ended this path (then no rollout)
     rejected: str | None = None  # why the trajectory failed the physical checks (then no completion)
     failures: dict | None = None  # reason -> how many completions failed the check first there
+    verified: list | None = None  # with plan.verify_rollouts > 1: per candidate rollout, its cost and selection draw
 
 
 @dataclass
@@ -219,6 +220,59 @@ def scene_prior(scene, cvae: dict, cloud_points: int, reach, params: dict, seed:
                         reach=reach if cfg.reach else None, laplace=cfg.laplace)
 
 
+SELECTION_SEED_OFFSET = 7919
+"""Completion seeds of the rollouts :func:`best_verified` chooses among are ``seed + this x (j +
+1)`` for the j-th, apart from the report's ``seed``: the reported r_suc is a fresh draw, not the
+maximum of the draws it was chosen by."""
+
+
+def verified_rollout(scene, models: Models, params: dict, controls, seed: int, new_sim, ccfg) -> dict:
+    """PathOutcome fields for one rollout's ``controls``: simulated again with recording in a fresh
+    world (``new_sim()``: PhysX keeps caches that pack/unpack does not restore; measured: the same
+    controls replayed in a world that ran other rollouts drift by up to 7 cm, so the stored
+    trajectory must not depend on which rollouts came before it), checked physically, then
+    completed with ``seed``."""
+    try:
+        if controls is None:
+            raise SimulationError("every rollout of the path exploded")
+        roll = new_sim().run(controls, record=True)
+    except SimulationError as exc:  # this rollout failed; the next one may not
+        return {"r_suc": 0.0, "final_mode": None, "exploded": str(exc)}
+    pc = params["plan"]
+    why = physical_failure(roll.record, scene, ccfg) if pc.get("require_physical", False) else None
+    if why is not None:  # not a pregrasp the simulation vouches for
+        return {"r_suc": 0.0, "final_mode": None, "controls": controls, "rollout": roll, "rejected": why}
+    mode, tips, feas, q, failures = complete_in_scene(scene, models, roll, int(pc["completions"]), seed, params,
+                                                      int(pc["check_restarts"]))
+    return {"r_suc": float(feas.mean()), "final_mode": mode, "controls": controls, "rollout": roll,
+            "completions": tips, "feasible": feas, "hand_q": q, "failures": failures,
+            "contacts": None if mode is None else contact_mask(models.cvae[mode])}
+
+
+def best_verified(scene, models: Models, params: dict, pairs, elite: list, seed: int, new_sim, ccfg) -> dict:
+    """PathOutcome fields (less the path's identity and wall time) of the rollout a path reports.
+
+    One candidate (``plan.verify_rollouts`` 1, the paper): MPPI's best, completed with ``seed``.
+    Several (our addition): each of MPPI's cheapest rollouts ``elite`` ((cost, controls), cheapest
+    first) is simulated, checked and completed with a seed of its own; the one with the most
+    feasible completions (the cheapest among equals) is completed again with ``seed``, and that
+    draw is what the path reports. The learned score is right in the large and wrong at the
+    centimetre that decides a grasp (README: the ladder), so the completion check itself picks
+    among the rollouts the score ranks near the top."""
+    if len(elite) <= 1:
+        cost, controls = elite[0] if elite else (np.inf, None)
+        return {"cost": cost, **verified_rollout(scene, models, params, controls, seed, new_sim, ccfg)}
+    tried = [verified_rollout(scene, models, params, c, seed + SELECTION_SEED_OFFSET * (j + 1), new_sim, ccfg)
+             for j, (_, c) in enumerate(elite)]
+    j = int(np.argmax([t["r_suc"] for t in tried]))  # the first (cheapest) of the best
+    log = [{"mppi_cost": round(float(c), 6), "r_select": round(t["r_suc"], 6),
+            **({"rejected": t["rejected"]} if "rejected" in t else {})} for (c, _), t in zip(elite, tried)]
+    out = tried[j]
+    if out["r_suc"] > 0:  # the report's own draw, from the rollout the selection draws chose
+        out = {**verified_rollout(scene, models, params, elite[j][1], seed, new_sim, ccfg)}
+    return {"cost": float(elite[j][0]), **out, "verified": log}
+
+
 def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) -> PlanResult:
     pc = params["plan"]
     t0 = time.perf_counter()
@@ -246,38 +300,19 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
             progress(k, out)
         return out
 
+    verify = int(pc.get("verify_rollouts", 1))
     for k, (score, path) in enumerate(paths):
         tp = time.perf_counter()
         pairs = g.nodes[list(path)]
         ident = {"path": tuple(int(v) for v in path), "nodes": pairs, "path_score": float(score)}
         sim = path_sim(world, pairs)
-        best, cost, _ = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng)
-        # recorded in a freshly built world: PhysX keeps caches that pack/unpack does not restore
-        # (measured: the same controls replayed in a world that ran other rollouts drift by up to
-        # 7 cm), so the stored trajectory must not depend on which rollouts came before it
-        try:
-            if best is None:
-                raise SimulationError("every rollout of the path exploded")
-            roll = path_sim(FingertipWorld(scene, tip_cfg), pairs).run(best, record=True)
-        except SimulationError as exc:  # this path failed; the next one may not
-            t_mppi += time.perf_counter() - tp
-            report(k, PathOutcome(**ident, cost=cost, r_suc=0.0, final_mode=None, wall_s=time.perf_counter() - tp,
-                                  exploded=str(exc)))
-            continue
+        best, cost, _, elite = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng, keep=verify)
         t1 = time.perf_counter()
         t_mppi += t1 - tp
-        why = physical_failure(roll.record, scene, ccfg) if pc.get("require_physical", False) else None
-        if why is not None:  # not a pregrasp the simulation vouches for: the next path may be
-            report(k, PathOutcome(**ident, cost=cost, r_suc=0.0, final_mode=None, controls=best, rollout=roll,
-                                  wall_s=time.perf_counter() - tp, rejected=why))
-            continue
-        mode, tips, feas, q, failures = complete_in_scene(scene, models, roll, int(pc["completions"]), seed + k,
-                                                          params, int(pc["check_restarts"]))
+        out = best_verified(scene, models, params, pairs, elite if verify > 1 else [(cost, best)], seed + k,
+                            lambda: path_sim(FingertipWorld(scene, tip_cfg), pairs), ccfg)
         t_complete += time.perf_counter() - t1
-        out = report(k, PathOutcome(**ident, cost=cost, r_suc=float(feas.mean()), final_mode=mode, controls=best,
-                                    rollout=roll, completions=tips, feasible=feas, hand_q=q,
-                                    wall_s=time.perf_counter() - tp, failures=failures,
-                                    contacts=None if mode is None else contact_mask(models.cvae[mode])))
+        out = report(k, PathOutcome(**ident, **out, wall_s=time.perf_counter() - tp))
         if out.r_suc > 0 and not result.success:
             result.success, result.r_suc, result.n_path = True, out.r_suc, k + 1
             if not pc.get("diversity", False):

@@ -47,7 +47,8 @@ def metrics_of(result, params: dict) -> dict:
                    "final_mode": o.final_mode, "r_suc": round(o.r_suc, 6), "wall_s": round(o.wall_s, 3),
                    **({"exploded": o.exploded} if o.exploded else {}),
                    **({"rejected": o.rejected} if o.rejected else {}),
-                   **({"completion_failures": o.failures} if o.failures else {})}
+                   **({"completion_failures": o.failures} if o.failures else {}),
+                   **({"verified": o.verified} if o.verified else {})}
                   for o in result.outcomes],
         "score_variant": params["plan"]["score_variant"],
         "profile": params.get("profile"),

@@ -361,14 +361,17 @@ def test_exploding_rollouts_get_no_weight_and_do_not_end_the_plan(monkeypatch):
     monkeypatch.setattr(mppi, "rollout_costs", lambda rolls, *a: np.array([r.cost for r in rolls]))
     scene = types.SimpleNamespace(object_pose=np.eye(4))
     cfg = mppi.MppiConfig(samples=16, iterations=3, press_m=0.0)
-    best, cost, hist = mppi.optimize(Sim(), None, scene, cfg, 3, np.random.default_rng(0))
+    best, cost, hist, elite = mppi.optimize(Sim(), None, scene, cfg, 3, np.random.default_rng(0), keep=5)
     assert best is not None and best.knots[0, 0, 0, 0] <= 0 and cost < mppi.EXPLODED_COST
+    costs = [c for c, _ in elite]
+    assert len(elite) == 5 and costs == sorted(costs) and elite[0] == (cost, best)  # the cheapest first
+    assert all(ctrl.knots[0, 0, 0, 0] <= 0 for _, ctrl in elite)  # only rollouts that ran
     exploded = hist >= mppi.EXPLODED_COST
     assert 0 < exploded.mean() < 1
     w = mppi.rollout_weights(hist[0], cfg)
     assert w[exploded[0]].max() < 1e-100  # no weight on the exploded samples
-    best, cost, _ = mppi.optimize(Sim(explode_all=True), None, scene, cfg, 3, np.random.default_rng(0))
-    assert best is None and cost == np.inf
+    best, cost, _, elite = mppi.optimize(Sim(explode_all=True), None, scene, cfg, 3, np.random.default_rng(0))
+    assert best is None and cost == np.inf and elite == []
 
 
 def test_mppi_cost_charges_lost_stages_and_final_speed():
@@ -582,3 +585,31 @@ def test_a_fingertip_slides_the_ladder_box_over_the_edge_and_the_trajectory_cert
     assert 0.025 < slid < 0.05, slid
     assert abs(r.final_pose[2, 3] - T0[2, 3]) < 2e-3  # still lying on the table, not tipped off
     assert physical_failure(r.record, scene, CertificationConfig.from_dict(pc.get("certification"))) is None
+
+
+def test_verified_choice_takes_the_rollout_that_completes_and_reports_a_fresh_draw(monkeypatch):
+    """With several candidate rollouts the one whose selection draw completes best is chosen (the
+    cheapest among equals), and the path reports the completion draw of the report's own seed."""
+    import plan.planner as planner
+
+    calls = []
+
+    def fake(scene, models, params, controls, seed, new_sim, ccfg):
+        calls.append((controls, seed))
+        rate = {"a": 0.0, "b": 0.5, "c": 0.5}[controls]
+        return {"r_suc": rate if seed != 3 else rate / 5, "final_mode": "both", "controls": controls}
+
+    monkeypatch.setattr(planner, "verified_rollout", fake)
+    elite = [(-0.3, "a"), (-0.2, "b"), (-0.1, "c")]
+    out = planner.best_verified(None, None, {}, None, elite, 3, None, None)
+    assert out["controls"] == "b" and out["cost"] == -0.2  # b and c tie: the cheaper
+    assert out["r_suc"] == 0.1  # the report's draw (seed 3), not the selection's 0.5
+    assert calls[-1] == ("b", 3) and all(s != 3 for _, s in calls[:-1])
+    assert [v["r_select"] for v in out["verified"]] == [0.0, 0.5, 0.5]
+    calls.clear()
+    out = planner.best_verified(None, None, {}, None, elite[:1], 3, None, None)  # one candidate: the paper's
+    assert calls == [("a", 3)] and out["r_suc"] == 0.0 and "verified" not in out
+    monkeypatch.setattr(planner, "verified_rollout",
+                        lambda *a: {"r_suc": 0.0, "final_mode": None, "controls": a[3]})
+    out = planner.best_verified(None, None, {}, None, elite, 3, None, None)  # nothing completes: the cheapest
+    assert out["controls"] == "a" and out["r_suc"] == 0.0

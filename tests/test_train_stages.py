@@ -383,3 +383,15 @@ def test_novel_conditions_are_those_no_training_grasp_shares():
     assert novel_conditions(ds, split, "thumb", 0.005).tolist() == [False, False, False, True, True]
     assert novel_conditions(ds, split, "index", 0.005).tolist() == [False, True, False, True, False]
     assert novel_conditions(ds, split, "both", 0.005).tolist() == [False, True, False, True, True]
+
+
+def test_pretraining_sees_the_dataset_s_contexts_and_free_only():
+    """A context the dataset does not use (registered or not) is not pretrained on, and the order
+    is the registry's, whatever the order of the cells."""
+    from datagen.contexts import CONTEXTS
+    from train.pretrain_stage import pretrain_contexts
+
+    cells = [{"context_id": c} for c in ("wall", "table", "wall")]
+    assert pretrain_contexts({"cells": cells}) == ["free", "table", "wall"]
+    everything = pretrain_contexts({"cells": [{"context_id": c} for c in reversed(list(CONTEXTS))]})
+    assert everything == list(CONTEXTS)

@@ -9,9 +9,10 @@ Why this task: the score function has to judge whether a finger placed at a poin
 a grasp in this context, and the first thing that decides it is whether the hand has room there.
 Clearance needs both the shape (which way the surface faces) and the environment (where the
 boxes are), its labels are exact and free (a ray-box test), so the encoder can see far more
-contexts than there are score labels: every object and scale of the dataset in every context
-(and with no environment). One encoder is pretrained per input layout (xyz + distance, xyz only,
-distance only), so each ablation variant gets a pretrained encoder for exactly what it sees.
+contexts than there are score labels: every object and scale of the dataset in each context its
+cells use and with no environment (:func:`pretrain_contexts`). One encoder is pretrained per
+input layout (xyz + distance, xyz only, distance only), so each ablation variant gets a
+pretrained encoder for exactly what it sees.
 
 Outputs in ``OUT``: ``encoder_<layout>.ckpt`` and ``metrics.json`` (validation MSE against the
 MSE of predicting the training mean, per layout).
@@ -52,6 +53,13 @@ def clearance_samples(obj, object_pose, boxes, n_points: int, n_queries: int, se
     return cloud, np.concatenate([obj.points[q], obj.normals[q]], 1), target
 
 
+def pretrain_contexts(dataset_manifest: dict) -> list[str]:
+    """The contexts a dataset pretrains on: those its cells use and ``free``, in the registry's
+    order, so a context registered later, or one the profile leaves out, changes nothing."""
+    used = {r["context_id"] for r in dataset_manifest["cells"]} | {"free"}
+    return [c for c in CONTEXTS if c in used]
+
+
 def run_pretrain(params: dict, dataset_dir: Path, out: Path, params_path=None, manifests_root=None,
                  progress: bool = True) -> dict:
     from datagen.dataset import read_dataset_manifest
@@ -60,6 +68,7 @@ def run_pretrain(params: dict, dataset_dir: Path, out: Path, params_path=None, m
     pc = tc["pretrain"]
     m = read_dataset_manifest(dataset_dir)
     pairs = sorted({(r["object_id"], tuple(r["scale"])) for r in m["cells"]})
+    contexts = pretrain_contexts(m)
     if not pairs:
         raise StageError("the dataset holds no cells", path=Path(dataset_dir) / "dataset.json")
     phash = stage_hash(params, "pretrain", upstream=m["params_hash"])
@@ -68,7 +77,7 @@ def run_pretrain(params: dict, dataset_dir: Path, out: Path, params_path=None, m
     k = 0
     for oid, scale in pairs:
         obj = bank.get(oid, scale)
-        for ctx in CONTEXTS:
+        for ctx in contexts:
             try:
                 g = make_context(ctx, obj.vertices, [v for v, _ in obj.parts])
             except StageError:
