@@ -139,6 +139,7 @@ plan:
   settle_steps: 50      # then the fingers hold their last targets this long before the final state (plan/rollout.py)
   knots: 7              # K control changes per stage per finger
   completions: 20       # latent samples of the generator (paper: 20)
+  completion_check: null   # keys of train.completion_check for the planner's completions only ({refine: true})
   verify_rollouts: 1    # > 1: complete this many of MPPI's cheapest rollouts, keep the best (plan/planner.py best_verified)
   check_restarts: 16
   require_physical: true   # a path counts only if its trajectory passes the physical checks (plan/certification.py)

@@ -122,6 +122,14 @@ def complete_in_scene(scene, models: Models, rollout, n: int, seed: int, params:
                        params, restarts)
 
 
+def plan_completion_check(params: dict) -> CompletionCheck:
+    """How the planner certifies its completions: ``train.completion_check``, with the keys of
+    ``plan.completion_check`` (if any) in their place. The override is the planner's alone: the
+    generators and the labels keep the check they were made with, and their hashes with it."""
+    return CompletionCheck.from_dict({**(params["train"].get("completion_check") or {}),
+                                      **(params["plan"].get("completion_check") or {})})
+
+
 def scene_cell(scene, pose: np.ndarray, seed: int, params: dict) -> PreparedCell:
     """The datagen check's cell for the scene's object at ``pose`` (4, 4) among the scene's boxes;
     ``seed`` draws its surface samples (``plan.contact_rule`` says which a pad may press)."""
@@ -145,8 +153,7 @@ def complete_at(scene, models: Models, contacts: np.ndarray, active: np.ndarray,
     tips = np.where(act[..., None], tips, 0.0)
     cell = scene_cell(scene, pose, seed, params) if cell is None else cell
     res = certify_completions(cell, tips, act, np.broadcast_to(given_fingers(mode), (n, 5)), restarts, seed,
-                              models.library, CompletionCheck.from_dict(params["train"].get("completion_check")),
-                              closure="any3")
+                              models.library, plan_completion_check(params), closure="any3")
     q = res.hand_q[int(np.argmax(res.feasible))] if res.feasible.any() else None
     failures = Counter(str(r) for r, ok in zip(res.reason, res.feasible) if not ok)
     return mode, tips, res.feasible, q, dict(sorted(failures.items()))

@@ -613,3 +613,18 @@ def test_verified_choice_takes_the_rollout_that_completes_and_reports_a_fresh_dr
                         lambda *a: {"r_suc": 0.0, "final_mode": None, "controls": a[3]})
     out = planner.best_verified(None, None, {}, None, elite, 3, None, None)  # nothing completes: the cheapest
     assert out["controls"] == "a" and out["r_suc"] == 0.0
+
+
+def test_the_planner_s_completion_check_overrides_only_its_own_keys():
+    import pytest
+
+    from plan.planner import plan_completion_check
+    from pregrasp.errors import ManifestError
+
+    params = {"train": {"completion_check": {"candidates": 16, "exposed": True}}, "plan": {}}
+    assert plan_completion_check(params) == plan_completion_check({**params, "plan": {"completion_check": None}})
+    c = plan_completion_check({**params, "plan": {"completion_check": {"refine": True}}})
+    assert c.refine and c.candidates == 16 and c.exposed  # the rest is train's
+    assert not plan_completion_check(params).refine
+    with pytest.raises(ManifestError):
+        plan_completion_check({**params, "plan": {"completion_check": {"refin": True}}})

@@ -30,7 +30,8 @@ def _cvae_eval(args) -> int:
     from train.cvae_stage import evaluate_generators
 
     m = evaluate_generators(_params(args), Path(args.dataset), Path(args.cvae), args.grasps_per_cell,
-                            args.max_grasps, params_path=args.params, other_dataset=args.other_dataset)
+                            args.max_grasps, params_path=args.params, other_dataset=args.other_dataset,
+                            check_override={"refine": True} if args.refine else None)
     write_json(Path(args.out), m)
     cf = m["completion_feasibility"]
     print(f"cvae-eval: completion feasibility seen {cf['seen']['mean']}, unseen {cf['unseen']['mean']} "
@@ -98,6 +99,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--other-dataset", action="store_true",
                    help="generators trained on another dataset (compare two chains on this draw; "
                         "the unseen-object split is the clean comparison)")
+    q.add_argument("--refine", action="store_true",
+                   help="certify the completions with the kinematic refinement on "
+                        "(train.completion_check.refine), whatever the generators were trained with")
     q.set_defaults(func=_cvae_eval)
     q = s.add_parser("labels", help="score labels from CVAE completions checked in context (resumes)")
     common(q)
