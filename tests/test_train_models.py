@@ -238,3 +238,39 @@ def test_environment_distance_and_clearance():
     dirs = np.array([[-1.0, 0, 0], [1.0, 0, 0], [1.0, 0, 0]])
     c = ray_clearance(np.array([[0.3, 0, 0], [0.3, 0, 0], [0.0, 0, 0]]), dirs, T[None], half, 1.0)
     assert c == pytest.approx([0.2, 1.0, 0.0])
+
+
+@pytest.mark.parametrize("mode,absent", [("thumb", 1), ("index", 0)])
+def test_cascade_completes_from_the_given_finger_and_the_placed_one_on_the_cloud(mode, absent):
+    """The pair generator is conditioned on the given finger as given and on the single-finger
+    generator's placement of the other, moved to its nearest cloud point; the completion keeps both."""
+    from train.cascade import CascadeGenerator
+    from train.lit_cvae import LitCvae
+
+    torch.manual_seed(0)
+    cloud = _cloud(feat=0)[:, :3]
+    thumb, index = cloud[:3], cloud[3:6]
+
+    def gen(m):
+        return LitCvae(encoder=SMALL.__dict__ | {}, cvae={"latent": 3, "hidden": [32], "predict_absent": True},
+                       mode=m, lr=1e-3, params_hash="x").eval()
+
+    single, pair = gen(mode), gen("both")
+    cas = CascadeGenerator(single, pair)
+    assert cas.mode == mode and cas.contacts.all()
+    g = torch.Generator().manual_seed(1)
+    out = cas.complete(cloud, thumb, index, 4, g)
+    assert out.shape == (3, 4, 5, 3)
+    given = 1 - absent
+    assert torch.allclose(out[:, :, given], (thumb, index)[given][:, None].expand(-1, 4, -1))
+    placed = out[:, :, absent].reshape(-1, 3)
+    assert torch.cdist(placed, cloud).min(-1).values.max() < 1e-6  # on a cloud point
+    first = single.complete(cloud, thumb, index, 4, torch.Generator().manual_seed(1))[:, :, absent].reshape(-1, 3)
+    assert torch.equal(placed, cloud[torch.cdist(first, cloud).argmin(-1)])  # the nearest to the first placement
+    # the rest is the pair generator's completion from that pair
+    g = torch.Generator().manual_seed(1)
+    single.complete(cloud, thumb, index, 4, g)  # the same draws as inside the cascade
+    t, i = (out[:, :, 0].reshape(-1, 3), out[:, :, 1].reshape(-1, 3))
+    assert torch.allclose(pair.complete(cloud, t, i, 1, g)[:, 0].reshape(3, 4, 5, 3), out)
+    with pytest.raises(ValueError):
+        CascadeGenerator(pair, pair)

@@ -187,7 +187,8 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
 
 def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_per_cell: int | None = None,
                         max_grasps: int | None = None, params_path=None, manifests_root=None,
-                        other_dataset: bool = False, check_override: dict | None = None) -> dict:
+                        other_dataset: bool = False, check_override: dict | None = None,
+                        cascade: bool = False) -> dict:
     """Completion feasibility of the saved generators in ``cvae_dir`` on ``dataset_dir``'s hold-out
     split: the split, check and seed of :func:`run_train_cvae`, with ``grasps_per_cell`` and
     ``max_grasps`` (default: ``train.cvae``'s) in place of its evaluation size. The training run's
@@ -213,6 +214,10 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
                              path=mpath)
         trained_on = read_json_record(mpath, {"dataset_params_hash": str}, format_version=None)["dataset_params_hash"]
     models = {m: g.eval() for m, g in load_generators(params, Path(cvae_dir), trained_on).items()}
+    if cascade:
+        from train.cascade import cascaded
+
+        models = cascaded(models)
     split = _split(ds, params, tc, cc, manifests_root)
     check = dict(params["train"].get("completion_check") or {})
     if check_override:
@@ -224,4 +229,4 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
     return {"completion_feasibility": rates, "eval_grasps_per_cell": int(cc["eval_grasps_per_cell"]),
             "eval_max_grasps": int(cc.get("eval_max_grasps", 0)), "eval_s": round(time.perf_counter() - t0, 2),
             "cvae_dir": str(cvae_dir), "dataset_params_hash": ds.params_hash,
-            "generators_dataset_params_hash": trained_on, "completion_check": check}
+            "generators_dataset_params_hash": trained_on, "completion_check": check, "cascade": bool(cascade)}

@@ -1,0 +1,64 @@
+"""Cascaded completion for one given finger: the single-finger generator places the other of
+thumb and index, the two-finger generator completes the grasp from the pair.
+
+Why: of the three generators the two-finger one generalises best to objects it never saw (on the
+paper profile's held-out objects it completes about 0.6 of its conditions, the thumb-only one
+about 0.14), and a single-finger completion is a choice of the second contact followed by a
+two-finger completion. With ``train.cvae.cascade`` the single-finger generator's own middle, ring
+and little fingertips are dropped; its predicted thumb or index (moved to the nearest cloud point,
+since the pair generator was trained on contacts on the surface) becomes the second condition of
+the pair generator, which samples one grasp per first-stage sample. The result is a five-finger
+grasp with the given finger where it was, as the single-finger generator's own completions are.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+class CascadeGenerator:
+    """A single-finger generator (``thumb`` or ``index`` mode) cascaded into the two-finger one;
+    the completion interface of :class:`train.lit_cvae.LitCvae` (:meth:`complete`, ``mode``,
+    ``fingers``, ``contacts``)."""
+
+    def __init__(self, single, pair):
+        if single.mode not in ("thumb", "index") or pair.mode != "both":
+            raise ValueError(f"a cascade takes a thumb or index generator and a pair one, got {single.mode!r} "
+                             f"and {pair.mode!r}")
+        if 1 - (single.mode == "index") not in single.fingers:
+            raise ValueError("the single-finger generator does not predict the absent finger "
+                             "(train.cvae.predict_absent)")
+        self.single, self.pair = single, pair
+        self.mode = single.mode
+        self.fingers = single.fingers
+        self.contacts = single.contacts
+
+    def eval(self) -> "CascadeGenerator":
+        self.single.eval(), self.pair.eval()
+        return self
+
+    @torch.no_grad()
+    def complete(self, cloud: torch.Tensor, thumb: torch.Tensor, index: torch.Tensor, n: int,
+                 generator: torch.Generator | None = None) -> torch.Tensor:
+        """``n`` five-finger completions (B, n, 5, 3) for B conditions (thumb, index (B, 3), the
+        absent one any value) on one cloud (N, 3), object frame, metres."""
+        first = self.single.complete(cloud, thumb, index, n, generator)  # (B, n, 5, 3)
+        B = first.shape[0]
+        if B == 0:
+            return first
+        absent = 1 if self.mode == "thumb" else 0
+        guess = first[:, :, absent].reshape(-1, 3)
+        pts = cloud[:, :3].to(guess.dtype)
+        guess = pts[torch.cdist(guess, pts).argmin(-1)]  # onto the surface the cloud samples
+        given = (thumb if self.mode == "thumb" else index).to(guess.dtype).repeat_interleave(n, 0)
+        t, i = (given, guess) if self.mode == "thumb" else (guess, given)
+        out = self.pair.complete(cloud, t, i, 1, generator)[:, 0]  # (B n, 5, 3)
+        return out.reshape(B, n, 5, 3)
+
+
+def cascaded(models: dict) -> dict:
+    """Generators by mode with the single-finger ones cascaded into the pair one."""
+    return {m: (g if m == "both" else CascadeGenerator(g, models["both"])) for m, g in models.items()}
+
+
+__all__ = ["CascadeGenerator", "cascaded"]
