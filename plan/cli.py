@@ -27,7 +27,11 @@ def load_models(params: dict, train_dir: Path, dataset_dir: Path):
     from train.inference import load_score, score_label_dirs
 
     score = load_score(params, train_dir / "score", score_label_dirs(train_dir), params["plan"]["score_variant"])
+    from plan.planner import plan_completion_check
+    from train.completion import generators_for
+
     ds, cvae, reach = load_generators_and_reach(params, train_dir, dataset_dir)  # one reach for both gates
+    cvae = generators_for(cvae, plan_completion_check(params))  # what makes the planner's completions
     n = int(params["train"]["cloud_points"])
     thumb_index = float(reach[0, 1]) if params["plan"].get("reach_gate", True) else None
     return Models(score=ScoreFunction(score, n, int(params["train"]["seed"]), thumb_index), cvae=cvae,

@@ -9,7 +9,10 @@ slot (``Failure``) for the stage to report.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
+import importlib.util
 import multiprocessing as mp
+import sys
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -45,11 +48,30 @@ def call_item(fn: Callable, item):
         return Failure(item=item, error=msg, traceback=traceback.format_exc())
 
 
+@contextlib.contextmanager
+def torch_threads_kept():
+    """Restore torch's intra-op thread count on exit. Work items made for pool workers set it to 1
+    (the pool spreads the cores); run serially they would leave it so for the rest of the process,
+    and a model trained afterwards in it would differ in its last digits from one trained before
+    (measured: a seeded CVAE rerun after a serial label stage, 66.010361 against 66.010353 mm)."""
+    torch = sys.modules.get("torch")
+    if torch is None and importlib.util.find_spec("torch") is not None:
+        import torch
+    before = torch.get_num_threads() if torch is not None else None
+    try:
+        yield
+    finally:
+        if before is not None:
+            torch.set_num_threads(before)
+
+
 class SerialExecutor:
     """Everything in this process, in order (debugging, tests, one-core machines)."""
 
     def map(self, fn: Callable, items: Sequence, desc: str = "", progress: bool = True) -> list:
-        return [call_item(fn, it) for it in tqdm(items, desc=desc, disable=not progress or not desc, leave=False)]
+        with torch_threads_kept():
+            return [call_item(fn, it) for it in tqdm(items, desc=desc, disable=not progress or not desc,
+                                                     leave=False)]
 
 
 class LocalProcessExecutor:

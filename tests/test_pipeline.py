@@ -31,6 +31,25 @@ def test_local_executor_matches_serial_in_order():
     assert b[:3] == [0, 1, 4] and b[4:] == [16, 25, 36, 49]
 
 
+def _one_thread(x: int) -> int:
+    import torch
+
+    torch.set_num_threads(1)  # what the label and plan workers do
+    return x
+
+
+def test_serial_executor_leaves_torch_threads_as_it_found_them():
+    import torch
+
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        assert SerialExecutor().map(_one_thread, [1, 2]) == [1, 2]
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_unknown_executor_backend():
     with pytest.raises(ManifestError, match="unknown executor backend 'slurm'"):
         make_executor({"backend": "slurm"})

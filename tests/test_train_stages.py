@@ -11,7 +11,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from pregrasp.errors import StageError  # noqa: E402
+from pregrasp.errors import ManifestError, StageError  # noqa: E402
 from pregrasp.params import resolve_params  # noqa: E402
 
 BASE = resolve_params("params.yaml", "smoke")
@@ -148,6 +148,13 @@ def test_add_an_object_and_retrain(tmp_path, hand):
     cross = evaluate_generators(p1, tmp_path / "datagen_other", tmp_path / "cvae_again", max_grasps=2,
                                 other_dataset=True)
     assert cross["generators_dataset_params_hash"] == c1["dataset_params_hash"] != cross["dataset_params_hash"]
+    # the same generators with other completion settings: they load, and the output says which
+    casc = evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again", max_grasps=2,
+                               check_override={"cascade": True})
+    assert casc["completion_check"]["cascade"] and not ev["completion_check"].get("cascade", False)
+    assert all(0 <= b["rate"] <= 1 for b in casc["completion_feasibility"]["seen"]["by_mode"].values())
+    with pytest.raises(ManifestError, match="train.completion_check"):
+        evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again", check_override={"cascad": True})
     p2 = _tiny(["036_wood_block", "book"])
     d2, c2, s2 = _pipeline(p2, tmp_path)
     assert d2["skipped"] == ["036_wood_block__table__s1.000-1.000-1.000"]

@@ -31,7 +31,7 @@ def _cvae_eval(args) -> int:
 
     m = evaluate_generators(_params(args), Path(args.dataset), Path(args.cvae), args.grasps_per_cell,
                             args.max_grasps, params_path=args.params, other_dataset=args.other_dataset,
-                            check_override={"refine": True} if args.refine else None, cascade=args.cascade)
+                            check_override={k: True for k in ("refine", "cascade") if getattr(args, k)} or None)
     write_json(Path(args.out), m)
     cf = m["completion_feasibility"]
     print(f"cvae-eval: completion feasibility seen {cf['seen']['mean']}, unseen {cf['unseen']['mean']} "
@@ -104,7 +104,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(train.completion_check.refine), whatever the generators were trained with")
     q.add_argument("--cascade", action="store_true",
                    help="single-finger conditions completed by the pair generator from the second finger "
-                        "their own generator places (train/cascade.py)")
+                        "their own generator places (train.completion_check.cascade)")
     q.set_defaults(func=_cvae_eval)
     q = s.add_parser("labels", help="score labels from CVAE completions checked in context (resumes)")
     common(q)

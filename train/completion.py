@@ -25,7 +25,8 @@ class CompletionCheck:
     """``params.yaml: train.completion_check``: how generated completions are certified, the same
     for the generator's metrics, the score labels and the planner. The defaults are the plain
     datagen check; they only change how hard the check searches for a certificate (and where a
-    fingertip is projected), never what it certifies."""
+    fingertip is projected), never what it certifies; ``cascade`` says which generators make the
+    completions (:func:`generators_for`)."""
 
     candidates: int = 3
     """IK restarts, closest first, that get the collision checks."""
@@ -35,6 +36,10 @@ class CompletionCheck:
     """Slide the predicted fingers to where the hand reaches first (:mod:`datagen.grasp_refine`)."""
     refine_rounds: int = 4
     refine_max_slide_m: float = 0.03
+    cascade: bool = False
+    """Complete a single-finger condition with the pair generator, from the second finger the
+    single-finger generator places (:mod:`train.cascade`). Unlike the settings above it changes
+    how completions are made, not how they are checked."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CompletionCheck":
@@ -54,6 +59,16 @@ def certify_completions(cell: PreparedCell, tips: np.ndarray, active: np.ndarray
         tips, q0 = r.tips, r.q
     return check_grasps(cell, tips, active, restarts=restarts, seed=seed, library=library, closure=closure,
                         q_init=q0, candidates=check.candidates, exposed=check.exposed)
+
+
+def generators_for(models: dict, check: CompletionCheck) -> dict:
+    """The generators by mode that make completions under ``check``: ``models`` as they are, or
+    with ``cascade`` the single-finger ones cascaded into the pair one."""
+    if not check.cascade:
+        return models
+    from train.cascade import cascaded
+
+    return cascaded(models)
 
 
 def given_fingers(mode: str) -> np.ndarray:

@@ -20,7 +20,7 @@ from datagen.grasp_library import GraspLibrary
 from datagen.shard_io import read_json_record
 from pregrasp.errors import StageError
 from pregrasp.io.atomic_write import write_json
-from train.completion import CompletionCheck, dataset_cell, feasible_completions, given_fingers
+from train.completion import CompletionCheck, dataset_cell, feasible_completions, generators_for, given_fingers
 from train.cvae import MODES, CvaeConfig
 from train.fitting import make_trainer, save_checkpoint, seed_all
 from train.grasp_split import make_split
@@ -74,6 +74,7 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
     library = GraspLibrary(ds.contacts[train], ds.hand_q[train], ds.object_pose[train], ds.object_id[train])
     rng = np.random.default_rng(seed)
     check = CompletionCheck.from_dict(params["train"].get("completion_check"))
+    models = generators_for(models, check)
     cells: dict = {}  # a rebuilt cell (surface samples, tree, scene) serves every mode and the recall
 
     def cell_of(key):
@@ -187,8 +188,7 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
 
 def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_per_cell: int | None = None,
                         max_grasps: int | None = None, params_path=None, manifests_root=None,
-                        other_dataset: bool = False, check_override: dict | None = None,
-                        cascade: bool = False) -> dict:
+                        other_dataset: bool = False, check_override: dict | None = None) -> dict:
     """Completion feasibility of the saved generators in ``cvae_dir`` on ``dataset_dir``'s hold-out
     split: the split, check and seed of :func:`run_train_cvae`, with ``grasps_per_cell`` and
     ``max_grasps`` (default: ``train.cvae``'s) in place of its evaluation size. The training run's
@@ -198,7 +198,12 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
     ``other_dataset``: the generators were trained on another dataset (to compare two chains on
     one draw); they are checked against the dataset their ``metrics.json`` names instead of this
     one. Only the unseen-object split is then a clean comparison: held-out grasps of training
-    objects are drawn per grasp, so this dataset's may include grasps the other one trained on."""
+    objects are drawn per grasp, so this dataset's may include grasps the other one trained on.
+
+    ``check_override``: keys of ``train.completion_check`` to evaluate with instead (``{"refine":
+    true}``: what refinement would give these generators; ``{"cascade": true}``: the
+    single-finger generators cascaded into the pair one, :mod:`train.cascade`). The generators
+    load with the params' own hash, which covers the check they were trained and evaluated with."""
     tc = train_section(params, params_path)
     cc = dict(tc["cvae"])
     if grasps_per_cell is not None:
@@ -214,10 +219,6 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
                              path=mpath)
         trained_on = read_json_record(mpath, {"dataset_params_hash": str}, format_version=None)["dataset_params_hash"]
     models = {m: g.eval() for m, g in load_generators(params, Path(cvae_dir), trained_on).items()}
-    if cascade:
-        from train.cascade import cascaded
-
-        models = cascaded(models)
     split = _split(ds, params, tc, cc, manifests_root)
     check = dict(params["train"].get("completion_check") or {})
     if check_override:
@@ -229,4 +230,4 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
     return {"completion_feasibility": rates, "eval_grasps_per_cell": int(cc["eval_grasps_per_cell"]),
             "eval_max_grasps": int(cc.get("eval_max_grasps", 0)), "eval_s": round(time.perf_counter() - t0, 2),
             "cvae_dir": str(cvae_dir), "dataset_params_hash": ds.params_hash,
-            "generators_dataset_params_hash": trained_on, "completion_check": check, "cascade": bool(cascade)}
+            "generators_dataset_params_hash": trained_on, "completion_check": check}

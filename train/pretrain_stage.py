@@ -93,6 +93,10 @@ def run_pretrain(params: dict, dataset_dir: Path, out: Path, params_path=None, m
     val = rng.random(len(clouds)) < 0.2
     if val.all() or not val.any():
         val = np.arange(len(clouds)) % 5 == 4
+        val[-1] = True  # a dataset of a cell or two still validates on one cloud
+    if val.all():
+        raise StageError(f"{len(clouds)} pretraining cloud(s): too few to hold one out",
+                         path=Path(dataset_dir) / "dataset.json", field="train.pretrain.clouds_per_context")
     tr = ~val
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -153,7 +153,7 @@ def _certified_in_state(cell, params: dict) -> np.ndarray:
 def label_cell(job: _Job) -> dict:
     """Worker: label one cell and write its shard; returns its record."""
     from datagen.cell import PreparedCell
-    from train.completion import CompletionCheck, feasible_completions
+    from train.completion import CompletionCheck, feasible_completions, generators_for
     from train.object_clouds import ObjectBank
 
     t0 = time.perf_counter()
@@ -195,6 +195,7 @@ def label_cell(job: _Job) -> dict:
     labels = np.zeros(n)
     P = int(lc["completions"])
     check = CompletionCheck.from_dict(job.params["train"].get("completion_check"))
+    models = generators_for(models, check)
     for i in range(n):
         m = models[MODES[modes[i]]]
         f = feasible_completions(m, cell, cloud, thumb[i:i + 1], index[i:i + 1], P, c.seed + i, lib,
