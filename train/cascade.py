@@ -4,8 +4,8 @@ thumb and index, the two-finger generator completes the grasp from the pair.
 Why: of the three generators the two-finger one generalises best to objects it never saw (on the
 paper profile's held-out objects it completes about 0.6 of its conditions, the thumb-only one
 about 0.14), and a single-finger completion is a choice of the second contact followed by a
-two-finger completion. With ``train.cvae.cascade`` the single-finger generator's own middle, ring
-and little fingertips are dropped; its predicted thumb or index (moved to the nearest cloud point,
+two-finger completion. With ``train.completion_check.cascade`` the single-finger generator's own
+middle, ring and little fingertips are dropped; its predicted thumb or index (moved to the nearest cloud point,
 since the pair generator was trained on contacts on the surface) becomes the second condition of
 the pair generator, which samples one grasp per first-stage sample. The result is a five-finger
 grasp with the given finger where it was, as the single-finger generator's own completions are.
