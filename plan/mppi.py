@@ -122,8 +122,9 @@ def drag_noise(rng: np.random.Generator, samples: int, stages: int, knots: int, 
 def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, rng: np.random.Generator,
              keep: int = 1):
     """MPPI on one path; returns (best controls, best cost, cost history per iteration (I, S),
-    elite): ``elite`` lists (cost, controls) of the ``keep`` cheapest rollouts that ran, over all
-    iterations, cheapest first (its first entry is the best)."""
+    elite): ``elite`` lists (cost, controls) of the ``keep`` cheapest rollouts that ran and kept the
+    finger-relocation rule, over all iterations, cheapest first (its first entry is the best unless
+    only rule-breaking rollouts were cheaper; none kept the rule: the best alone)."""
     N = len(sim.pairs)
     T0 = scene.object_pose
     inward = np.stack([[-(T0[:3, :3] @ sim.tri_normals[sim.pairs[i, f]]) for f in (0, 1)] for i in range(N)])
@@ -151,7 +152,8 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
             J[ran] = rollout_costs([r for r in rolls if r is not None], score_fn, scene, cfg)
         J += np.where(valid, 0.0, 10.0)
         history.append(J)
-        pool.extend((float(J[i]), len(pool) + n, ctrls[i]) for n, i in enumerate(np.flatnonzero(ran)))
+        kept = np.flatnonzero(ran & np.asarray(valid))  # rollouts that broke the relocation rule never qualify
+        pool.extend((float(J[i]), len(pool) + n, ctrls[i]) for n, i in enumerate(kept.tolist()))
         k = int(np.argmin(J))
         if ran[k] and J[k] < best_cost:
             best, best_cost = ctrls[k], float(J[k])
@@ -162,6 +164,8 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
         mode_p = (1 - cfg.mode_learning_rate) * mode_p + cfg.mode_learning_rate * np.einsum("s,snk->nk", w, onehot)
         mode_p /= mode_p.sum(1, keepdims=True)
     elite = [(c, ctrl) for c, _, ctrl in sorted(pool, key=lambda e: e[:2])[:max(int(keep), 1)]]
+    if not elite and best is not None:  # no rollout kept the rule: the best that ran, as with one candidate
+        elite = [(best_cost, best)]
     return best, best_cost, np.asarray(history), elite
 
 

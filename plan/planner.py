@@ -25,7 +25,8 @@ from plan.fingertip_world import FingertipConfig, FingertipWorld
 from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
 from plan.rollout import BLOCKED_OVERLAP_M, MODE_NAMES, PathSimulator
-from pregrasp.errors import SimulationError
+from pregrasp.config_dict import config_from_dict
+from pregrasp.errors import ManifestError, SimulationError
 from pregrasp.feasibility.wrench_config import WrenchConfig
 from pregrasp.geometry.point_cloud import surface_points
 from train.clouds import object_cloud
@@ -126,8 +127,12 @@ def plan_completion_check(params: dict) -> CompletionCheck:
     """How the planner certifies its completions: ``train.completion_check``, with the keys of
     ``plan.completion_check`` (if any) in their place. The override is the planner's alone: the
     generators and the labels keep the check they were made with, and their hashes with it."""
-    return CompletionCheck.from_dict({**(params["train"].get("completion_check") or {}),
-                                      **(params["plan"].get("completion_check") or {})})
+    own = params["plan"].get("completion_check") or {}
+    if not isinstance(own, dict):
+        raise ManifestError(f"expected a mapping of train.completion_check keys or null, got {own!r}",
+                            field="plan.completion_check")
+    config_from_dict(CompletionCheck, own, "plan.completion_check")  # its own keys, named as its own
+    return CompletionCheck.from_dict({**(params["train"].get("completion_check") or {}), **own})
 
 
 def scene_cell(scene, pose: np.ndarray, seed: int, params: dict) -> PreparedCell:
@@ -274,9 +279,12 @@ def best_verified(scene, models: Models, params: dict, pairs, elite: list, seed:
     j = int(np.argmax([t["r_suc"] for t in tried]))  # the first (cheapest) of the best
     log = [{"mppi_cost": round(float(c), 6), "r_select": round(t["r_suc"], 6),
             **({"rejected": t["rejected"]} if "rejected" in t else {})} for (c, _), t in zip(elite, tried)]
-    out = tried[j]
-    if out["r_suc"] > 0:  # the report's own draw, from the rollout the selection draws chose
-        out = {**verified_rollout(scene, models, params, elite[j][1], seed, new_sim, ccfg)}
+    if tried[j]["r_suc"] <= 0:  # no selection draw completes: MPPI's cheapest, as with one candidate
+        j = 0
+    # the report's own draw, from the rollout the selection draws chose (never a selection draw: the
+    # best of several would flatter it; and where none completes, the cheapest gets the draw the
+    # paper's single candidate would, so more candidates never take that chance away)
+    out = verified_rollout(scene, models, params, elite[j][1], seed, new_sim, ccfg)
     return {"cost": float(elite[j][0]), **out, "verified": log}
 
 

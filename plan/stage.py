@@ -39,14 +39,22 @@ def plan_hash(params: dict, models_dir: Path) -> str:
 
 
 def _models(params: dict, models_dir: Path, dataset_dir: Path):
-    """The models of this worker process, loaded once per (models, dataset, score variant)."""
+    """The models of this worker process, loaded once per (models, dataset, and every setting
+    :func:`plan.cli.load_models` reads: the score variant, the reach gate, the planner's completion
+    check, the train section). Torch runs one thread on every call, not only on loading: a serial
+    executor restores the count after each map, and a cached model must not run with another."""
+    import torch
+
     from plan.cli import load_models
+    from plan.planner import plan_completion_check
 
-    key = (str(models_dir), str(dataset_dir), params["plan"]["score_variant"])
+    pc = params["plan"]
+    reads = {"variant": pc["score_variant"], "reach_gate": pc.get("reach_gate", True),
+             "reach_margin": pc.get("reach_margin", 0.1), "check": repr(plan_completion_check(params)),
+             "train": params["train"]}
+    key = (str(models_dir), str(dataset_dir), json.dumps(reads, sort_keys=True, default=str))
+    torch.set_num_threads(1)
     if key not in _MODELS:
-        import torch
-
-        torch.set_num_threads(1)
         _MODELS.clear()
         _MODELS[key] = load_models(params, Path(models_dir), Path(dataset_dir))
     return _MODELS[key]

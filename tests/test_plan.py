@@ -609,10 +609,12 @@ def test_verified_choice_takes_the_rollout_that_completes_and_reports_a_fresh_dr
     calls.clear()
     out = planner.best_verified(None, None, {}, None, elite[:1], 3, None, None)  # one candidate: the paper's
     assert calls == [("a", 3)] and out["r_suc"] == 0.0 and "verified" not in out
+    calls.clear()
     monkeypatch.setattr(planner, "verified_rollout",
-                        lambda *a: {"r_suc": 0.0, "final_mode": None, "controls": a[3]})
+                        lambda *a: calls.append((a[3], a[4])) or {"r_suc": 0.0, "final_mode": None, "controls": a[3]})
     out = planner.best_verified(None, None, {}, None, elite, 3, None, None)  # nothing completes: the cheapest
-    assert out["controls"] == "a" and out["r_suc"] == 0.0
+    assert out["controls"] == "a" and out["r_suc"] == 0.0 and out["cost"] == -0.3
+    assert calls[-1] == ("a", 3)  # with the report's seed: the draw one candidate would get
 
 
 def test_the_planner_s_completion_check_overrides_only_its_own_keys():
@@ -626,5 +628,29 @@ def test_the_planner_s_completion_check_overrides_only_its_own_keys():
     c = plan_completion_check({**params, "plan": {"completion_check": {"refine": True}}})
     assert c.refine and c.candidates == 16 and c.exposed  # the rest is train's
     assert not plan_completion_check(params).refine
-    with pytest.raises(ManifestError):
-        plan_completion_check({**params, "plan": {"completion_check": {"refin": True}}})
+    for bad in ({"refin": True}, True):  # named as the planner's field, not train's
+        with pytest.raises(ManifestError, match="plan.completion_check"):
+            plan_completion_check({**params, "plan": {"completion_check": bad}})
+
+
+def test_the_worker_model_cache_reloads_for_another_completion_check_and_keeps_one_thread(monkeypatch):
+    import torch
+
+    import plan.cli
+    from plan import stage
+
+    loads = []
+    monkeypatch.setattr(plan.cli, "load_models", lambda params, m, d: loads.append(params) or len(loads))
+    monkeypatch.setattr(stage, "_MODELS", {})
+    params = {"train": {"completion_check": {"candidates": 16}}, "plan": {"score_variant": "full"}}
+    cascade = {**params, "plan": {**params["plan"], "completion_check": {"cascade": True}}}
+    before = torch.get_num_threads()
+    try:
+        assert stage._models(params, "M", "D") == stage._models(params, "M", "D") == 1  # cached
+        torch.set_num_threads(2)  # as a serial executor leaves it after a map
+        assert stage._models(cascade, "M", "D") == 2 and torch.get_num_threads() == 1  # other generators
+        torch.set_num_threads(2)
+        stage._models(cascade, "M", "D")
+        assert len(loads) == 2 and torch.get_num_threads() == 1  # cached, and one thread all the same
+    finally:
+        torch.set_num_threads(before)

@@ -87,6 +87,10 @@ def run_pretrain(params: dict, dataset_dir: Path, out: Path, params_path=None, m
                                             int(pc["queries_per_cloud"]), int(tc["seed"]) + k)
                 clouds.append(c), queries.append(q), targets.append(y)
                 k += 1
+    if len(clouds) < 2:
+        raise StageError(f"{len(clouds)} pretraining cloud(s): too few to hold one out (more objects, contexts "
+                         "or clouds per context)", path=Path(dataset_dir) / "dataset.json",
+                         field="train.pretrain.clouds_per_context")
     clouds_t = torch.as_tensor(np.stack(clouds)).float()
     q_t, y_t = torch.as_tensor(np.stack(queries)).float(), torch.as_tensor(np.stack(targets)).float()
     rng = np.random.default_rng(int(tc["seed"]))
@@ -94,9 +98,6 @@ def run_pretrain(params: dict, dataset_dir: Path, out: Path, params_path=None, m
     if val.all() or not val.any():
         val = np.arange(len(clouds)) % 5 == 4
         val[-1] = True  # a dataset of a cell or two still validates on one cloud
-    if val.all():
-        raise StageError(f"{len(clouds)} pretraining cloud(s): too few to hold one out",
-                         path=Path(dataset_dir) / "dataset.json", field="train.pretrain.clouds_per_context")
     tr = ~val
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
