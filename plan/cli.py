@@ -101,7 +101,11 @@ def _prior(args) -> int:
     params = resolve_params(args.params, args.profile)
     names = args.scenario or list(params["plan"]["scenarios"])
     scenes = [load_scene(n, params) for n in names]  # every bad name fails before any work
+    from plan.planner import plan_completion_check
+    from train.completion import generators_for
+
     ds, cvae, reach = load_generators_and_reach(params, Path(args.models), Path(args.dataset))
+    cvae = generators_for(cvae, plan_completion_check(params))  # the planner's generators (cascade or not)
     rows = []
     with atomic_dir(args.out) as tmp:  # all scenes or nothing
         for scene in scenes:
