@@ -261,7 +261,7 @@ def verified_rollout(scene, models: Models, params: dict, controls, seed: int, n
             "contacts": None if mode is None else contact_mask(models.cvae[mode])}
 
 
-def best_verified(scene, models: Models, params: dict, pairs, elite: list, seed: int, new_sim, ccfg) -> dict:
+def best_verified(scene, models: Models, params: dict, elite: list, seed: int, new_sim, ccfg) -> dict:
     """PathOutcome fields (less the path's identity and wall time) of the rollout a path reports.
 
     One candidate (``plan.verify_rollouts`` 1, the paper): MPPI's best, completed with ``seed``.
@@ -278,7 +278,7 @@ def best_verified(scene, models: Models, params: dict, pairs, elite: list, seed:
              for j, (_, c) in enumerate(elite)]
     j = int(np.argmax([t["r_suc"] for t in tried]))  # the first (cheapest) of the best
     log = [{"mppi_cost": round(float(c), 6), "r_select": round(t["r_suc"], 6),
-            **({"rejected": t["rejected"]} if "rejected" in t else {})} for (c, _), t in zip(elite, tried)]
+            **{k: t[k] for k in ("rejected", "exploded") if k in t}} for (c, _), t in zip(elite, tried)]
     if tried[j]["r_suc"] <= 0:  # no selection draw completes: MPPI's cheapest, as with one candidate
         j = 0
     # the report's own draw, from the rollout the selection draws chose (never a selection draw: the
@@ -324,7 +324,7 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         best, cost, _, elite = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng, keep=verify)
         t1 = time.perf_counter()
         t_mppi += t1 - tp
-        out = best_verified(scene, models, params, pairs, elite if verify > 1 else [(cost, best)], seed + k,
+        out = best_verified(scene, models, params, elite if verify > 1 else [(cost, best)], seed + k,
                             lambda: path_sim(FingertipWorld(scene, tip_cfg), pairs), ccfg)
         t_complete += time.perf_counter() - t1
         out = report(k, PathOutcome(**ident, **out, wall_s=time.perf_counter() - tp))

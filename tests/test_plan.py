@@ -601,19 +601,21 @@ def test_verified_choice_takes_the_rollout_that_completes_and_reports_a_fresh_dr
 
     monkeypatch.setattr(planner, "verified_rollout", fake)
     elite = [(-0.3, "a"), (-0.2, "b"), (-0.1, "c")]
-    out = planner.best_verified(None, None, {}, None, elite, 3, None, None)
+    out = planner.best_verified(None, None, {}, elite, 3, None, None)
     assert out["controls"] == "b" and out["cost"] == -0.2  # b and c tie: the cheaper
     assert out["r_suc"] == 0.1  # the report's draw (seed 3), not the selection's 0.5
     assert calls[-1] == ("b", 3) and all(s != 3 for _, s in calls[:-1])
     assert [v["r_select"] for v in out["verified"]] == [0.0, 0.5, 0.5]
     calls.clear()
-    out = planner.best_verified(None, None, {}, None, elite[:1], 3, None, None)  # one candidate: the paper's
+    out = planner.best_verified(None, None, {}, elite[:1], 3, None, None)  # one candidate: the paper's
     assert calls == [("a", 3)] and out["r_suc"] == 0.0 and "verified" not in out
     calls.clear()
     monkeypatch.setattr(planner, "verified_rollout",
-                        lambda *a: calls.append((a[3], a[4])) or {"r_suc": 0.0, "final_mode": None, "controls": a[3]})
-    out = planner.best_verified(None, None, {}, None, elite, 3, None, None)  # nothing completes: the cheapest
+                        lambda *a: calls.append((a[3], a[4])) or {"r_suc": 0.0, "final_mode": None, "controls": a[3],
+                                                                  **({"exploded": "NaN"} if a[3] == "b" else {})})
+    out = planner.best_verified(None, None, {}, elite, 3, None, None)  # nothing completes: the cheapest
     assert out["controls"] == "a" and out["r_suc"] == 0.0 and out["cost"] == -0.3
+    assert [v.get("exploded") for v in out["verified"]] == [None, "NaN", None]  # the log says why
     assert calls[-1] == ("a", 3)  # with the report's seed: the draw one candidate would get
 
 
