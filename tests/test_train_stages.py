@@ -402,3 +402,27 @@ def test_pretraining_sees_the_dataset_s_contexts_and_free_only():
     assert pretrain_contexts({"cells": cells}) == ["free", "table", "wall"]
     everything = pretrain_contexts({"cells": [{"context_id": c} for c in reversed(list(CONTEXTS))]})
     assert everything == list(CONTEXTS)
+
+
+def test_pretraining_loss_keeps_its_gradient_where_the_clearance_saturates():
+    """Most queries face open space (clearance capped, target 1); once the head's sigmoid
+    saturates there, the trained-on loss must still pull the queries whose target is lower (the
+    MSE of the sigmoid did not: the smoke encoder froze at a constant 1)."""
+    import torch
+
+    from train.lit_pretrain import LitPretrain
+
+    torch.manual_seed(0)
+    enc = {"sa1_centres": 16, "sa1_neighbours": 8, "sa1_mlp": [8], "sa2_centres": 4, "sa2_neighbours": 4,
+           "sa2_mlp": [8], "global_mlp": [8], "centred": True}
+    m = LitPretrain(encoder=enc, layout="xyz_sdf", lr=1e-3, params_hash="x")
+    m.clouds = torch.rand(2, 64, 4) * 0.05
+    with torch.no_grad():
+        m.head[-1].bias.fill_(20.0)  # saturated: every clearance predicted as 1
+    y = torch.ones(2, 8)
+    y[:, :3] = 0.2
+    batch = (torch.tensor([0, 1]), torch.cat([torch.rand(2, 8, 3) * 0.05, torch.rand(2, 8, 3)], -1), y)
+    trained_on, mse = m._losses(batch)
+    assert float(mse) > 0.2  # the prediction is far off ...
+    (g,) = torch.autograd.grad(trained_on, m.head[-1].bias)
+    assert float(g) > 0.1  # ... and the loss still pushes the saturated logit down

@@ -24,28 +24,42 @@ class LitPretrain(L.LightningModule):
         self.head = mlp([cfg.out_dim + 6, 128, 128, 1], last_relu=False)
         self.clouds: torch.Tensor | None = None
 
-    def predict_clearance(self, feat: torch.Tensor, queries: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
-        """Clearances (B, Q) for encodings (B, F) and queries (B, Q, 6) (point, normal; object
-        frame), the points taken relative to ``centre`` (B, 3) as the encoder's frame is."""
+    def clearance_logits(self, feat: torch.Tensor, queries: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
+        """Logits (B, Q) of the clearances for encodings (B, F) and queries (B, Q, 6) (point,
+        normal; object frame), the points taken relative to ``centre`` (B, 3) as the encoder's
+        frame is."""
         q = torch.cat([(queries[..., :3] - centre[:, None]) / POSITION_SCALE_M, queries[..., 3:]], -1)
         f = feat[:, None].expand(-1, q.shape[1], -1)
-        return torch.sigmoid(self.head(torch.cat([f, q], -1))[..., 0])
+        return self.head(torch.cat([f, q], -1))[..., 0]
 
-    def _loss(self, batch):
+    def predict_clearance(self, feat: torch.Tensor, queries: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
+        """Clearances (B, Q) in [0, 1] (see :meth:`clearance_logits`)."""
+        return torch.sigmoid(self.clearance_logits(feat, queries, centre))
+
+    def _losses(self, batch) -> tuple[torch.Tensor, torch.Tensor]:
+        """(cross-entropy against the soft targets, the trained-on loss; MSE, the reported figure).
+
+        Not the MSE of the sigmoid: most queries face open space, where the clearance is capped
+        (target 1), and the MSE's gradient vanishes once the sigmoid saturates there (measured on
+        the smoke profile: logits near 20 for every query, the loss frozen from the 7th epoch and
+        the held-out MSE 0.076 against 0.067 for the mean). The cross-entropy's gradient, sigmoid
+        minus target, does not vanish while any target is below 1."""
         idx, queries, y = batch
         u, inv = torch.unique(idx, return_inverse=True)
         clouds = self.clouds[u]
         centre = self.encoder.centre(clouds)
         feat = self.encoder(clouds)[inv]
-        return ((self.predict_clearance(feat, queries, centre[inv]) - y) ** 2).mean()
+        z = self.clearance_logits(feat, queries, centre[inv])
+        return (torch.nn.functional.binary_cross_entropy_with_logits(z, y),
+                ((torch.sigmoid(z) - y) ** 2).mean())
 
     def training_step(self, batch, _):
-        loss = self._loss(batch)
-        self.log("train_mse", loss, on_epoch=True, on_step=False, prog_bar=True, batch_size=len(batch[0]))
-        return loss
+        bce, mse = self._losses(batch)
+        self.log("train_mse", mse, on_epoch=True, on_step=False, prog_bar=True, batch_size=len(batch[0]))
+        return bce
 
     def validation_step(self, batch, _):
-        self.log("val_mse", self._loss(batch), on_epoch=True, batch_size=len(batch[0]))
+        self.log("val_mse", self._losses(batch)[1], on_epoch=True, batch_size=len(batch[0]))
 
     def configure_optimizers(self):
         return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
