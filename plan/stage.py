@@ -46,12 +46,10 @@ def _models(params: dict, models_dir: Path, dataset_dir: Path):
     import torch
 
     from plan.cli import load_models
-    from plan.planner import plan_completion_check
 
-    pc = params["plan"]
-    reads = {"variant": pc["score_variant"], "reach_gate": pc.get("reach_gate", True),
-             "reach_margin": pc.get("reach_margin", 0.1), "check": repr(plan_completion_check(params)),
-             "train": params["train"]}
+    pc = params["plan"]  # the settings as given (their defaults live with load_models): a key only tells them apart
+    reads = {k: pc.get(k) for k in ("score_variant", "reach_gate", "reach_margin", "completion_check")}
+    reads["train"] = params["train"]
     key = (str(models_dir), str(dataset_dir), json.dumps(reads, sort_keys=True, default=str))
     torch.set_num_threads(1)
     if key not in _MODELS:
