@@ -10,7 +10,7 @@ earlier invocations under ``invocations`` (oldest first, this one last) and thei
 interrupted invocation writes nothing, so its time is not counted).
 
 The report's timing table gives per experiment the sum of the runs' ``wall_time_s`` and of each
-``timings_s`` key (graph, mppi, completion, motion, ... whatever the runs carry; seconds), and
+``timings_s`` key (graph, mppi, completion, replay, motion, ... whatever the runs carry; seconds), and
 the runner's ``elapsed_s_total`` where recorded. The whole run's wall time is the sum over
 experiments of the elapsed time, or of the runs' wall time where no elapsed time is recorded.
 """
@@ -23,7 +23,7 @@ import platform
 from datetime import datetime, timezone
 from pathlib import Path
 
-STAGE_ORDER = ["graph", "mppi", "completion", "lift", "motion"]  # known timings_s keys first, then the rest
+STAGE_ORDER = ["graph", "mppi", "completion", "replay", "lift", "motion"]  # known timings_s keys first, then the rest
 RUN_SUMMARY = "run_summary.json"
 
 

@@ -238,27 +238,33 @@ SELECTION_SEED_OFFSET = 7919
 maximum of the draws it was chosen by."""
 
 
-def verified_rollout(scene, models: Models, params: dict, controls, seed: int, new_sim, ccfg) -> dict:
-    """PathOutcome fields for one rollout's ``controls``: simulated again with recording in a fresh
-    world (``new_sim()``: PhysX keeps caches that pack/unpack does not restore; measured: the same
-    controls replayed in a world that ran other rollouts drift by up to 7 cm, so the stored
-    trajectory must not depend on which rollouts came before it), checked physically, then
-    completed with ``seed``."""
+def simulated_rollout(scene, params: dict, controls, new_sim, ccfg) -> dict:
+    """PathOutcome fields for one rollout's ``controls`` before its completion: simulated again
+    with recording in a fresh world (``new_sim()``: PhysX keeps caches that pack/unpack does not
+    restore; measured: the same controls replayed in a world that ran other rollouts drift by up
+    to 7 cm, so the stored trajectory must not depend on which rollouts came before it) and
+    checked physically. ``rollout`` is absent when it exploded, ``rejected`` says why the checks
+    failed it."""
     try:
         if controls is None:
             raise SimulationError("every rollout of the path exploded")
         roll = new_sim().run(controls, record=True)
     except SimulationError as exc:  # this rollout failed; the next one may not
         return {"r_suc": 0.0, "final_mode": None, "exploded": str(exc)}
+    why = physical_failure(roll.record, scene, ccfg) if params["plan"].get("require_physical", False) else None
+    out = {"r_suc": 0.0, "final_mode": None, "controls": controls, "rollout": roll}
+    return out if why is None else {**out, "rejected": why}
+
+
+def completed_rollout(scene, models: Models, params: dict, sim: dict, seed: int) -> dict:
+    """``sim`` (from :func:`simulated_rollout`) completed with ``seed`` where it passed the checks."""
+    if "rollout" not in sim or "rejected" in sim:  # not a pregrasp the simulation vouches for
+        return sim
     pc = params["plan"]
-    why = physical_failure(roll.record, scene, ccfg) if pc.get("require_physical", False) else None
-    if why is not None:  # not a pregrasp the simulation vouches for
-        return {"r_suc": 0.0, "final_mode": None, "controls": controls, "rollout": roll, "rejected": why}
-    mode, tips, feas, q, failures = complete_in_scene(scene, models, roll, int(pc["completions"]), seed, params,
-                                                      int(pc["check_restarts"]))
-    return {"r_suc": float(feas.mean()), "final_mode": mode, "controls": controls, "rollout": roll,
-            "completions": tips, "feasible": feas, "hand_q": q, "failures": failures,
-            "contacts": None if mode is None else contact_mask(models.cvae[mode])}
+    mode, tips, feas, q, failures = complete_in_scene(scene, models, sim["rollout"], int(pc["completions"]), seed,
+                                                      params, int(pc["check_restarts"]))
+    return {**sim, "r_suc": float(feas.mean()), "final_mode": mode, "completions": tips, "feasible": feas,
+            "hand_q": q, "failures": failures, "contacts": None if mode is None else contact_mask(models.cvae[mode])}
 
 
 def best_verified(scene, models: Models, params: dict, elite: list, seed: int, new_sim, ccfg) -> dict:
@@ -270,12 +276,16 @@ def best_verified(scene, models: Models, params: dict, elite: list, seed: int, n
     feasible completions (the cheapest among equals) is completed again with ``seed``, and that
     draw is what the path reports. The learned score is right in the large and wrong at the
     centimetre that decides a grasp (README: the ladder), so the completion check itself picks
-    among the rollouts the score ranks near the top."""
+    among the rollouts the score ranks near the top. A rollout is simulated once: in a fresh
+    world the same controls give the same trajectory, so the report's draw completes the
+    selection's own simulation."""
     if len(elite) <= 1:
         cost, controls = elite[0] if elite else (np.inf, None)
-        return {"cost": cost, **verified_rollout(scene, models, params, controls, seed, new_sim, ccfg)}
-    tried = [verified_rollout(scene, models, params, c, seed + SELECTION_SEED_OFFSET * (j + 1), new_sim, ccfg)
-             for j, (_, c) in enumerate(elite)]
+        return {"cost": cost, **completed_rollout(scene, models, params,
+                                                  simulated_rollout(scene, params, controls, new_sim, ccfg), seed)}
+    sims = [simulated_rollout(scene, params, c, new_sim, ccfg) for _, c in elite]
+    tried = [completed_rollout(scene, models, params, s, seed + SELECTION_SEED_OFFSET * (j + 1))
+             for j, s in enumerate(sims)]
     j = int(np.argmax([t["r_suc"] for t in tried]))  # the first (cheapest) of the best
     log = [{"mppi_cost": round(float(c), 6), "r_select": round(t["r_suc"], 6),
             **{k: t[k] for k in ("rejected", "exploded") if k in t}} for (c, _), t in zip(elite, tried)]
@@ -284,7 +294,7 @@ def best_verified(scene, models: Models, params: dict, elite: list, seed: int, n
     # the report's own draw, from the rollout the selection draws chose (never a selection draw: the
     # best of several would flatter it; and where none completes, the cheapest gets the draw the
     # paper's single candidate would, so more candidates never take that chance away)
-    out = verified_rollout(scene, models, params, elite[j][1], seed, new_sim, ccfg)
+    out = completed_rollout(scene, models, params, sims[j], seed)
     return {"cost": float(elite[j][0]), **out, "verified": log}
 
 
@@ -307,7 +317,7 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
     result = PlanResult(scenario=scene.manifest.id, seed=seed, success=False, r_suc=0.0, n_path=0,
                         graph_stats={"triangles": len(tri), "nodes_all": len(tri) ** 2, "nodes_kept": len(g.nodes),
                                      "nodes_vc": int(g.in_vc.sum()), "edges": g.n_edges, "paths_ranked": len(paths)})
-    t_mppi = t_complete = 0.0
+    t_mppi = t_complete = t_replay = 0.0
 
     def report(k: int, out: PathOutcome) -> PathOutcome:
         result.outcomes.append(out)
@@ -336,9 +346,11 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         result.n_path = len(result.outcomes)
     chosen = chosen_outcome(result.outcomes)
     if chosen is not None:
+        t_replay = time.perf_counter()
         fresh = FingertipWorld(scene, tip_cfg)  # the replay, too, in a world of its own
         replay = path_sim(fresh, chosen.nodes).run(chosen.controls, record=True)
         result.certification = certify(chosen.rollout.record, scene.obj, replay.record, ccfg)
+        t_replay = time.perf_counter() - t_replay
     t_motion = time.perf_counter()
     result.motion = hand_motion(scene, chosen, pc, tip_cfg.radius_m)
     t_motion = time.perf_counter() - t_motion
@@ -356,7 +368,7 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         result.lift["hand_q_source"] = src
     result.wall_time_s = time.perf_counter() - t0
     result.timings_s = {"graph": round(t_graph, 3), "mppi": round(t_mppi, 3), "completion": round(t_complete, 3),
-                        "motion": round(t_motion, 3)}
+                        "replay": round(t_replay, 3), "motion": round(t_motion, 3)}
     return result
 
 

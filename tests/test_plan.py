@@ -589,34 +589,50 @@ def test_a_fingertip_slides_the_ladder_box_over_the_edge_and_the_trajectory_cert
 
 def test_verified_choice_takes_the_rollout_that_completes_and_reports_a_fresh_draw(monkeypatch):
     """With several candidate rollouts the one whose selection draw completes best is chosen (the
-    cheapest among equals), and the path reports the completion draw of the report's own seed."""
+    cheapest among equals), and the path reports the completion draw of the report's own seed,
+    made on the chosen rollout's own simulation (each candidate is simulated once)."""
     import plan.planner as planner
 
-    calls = []
+    sims, calls = [], []
 
-    def fake(scene, models, params, controls, seed, new_sim, ccfg):
-        calls.append((controls, seed))
-        rate = {"a": 0.0, "b": 0.5, "c": 0.5}[controls]
-        return {"r_suc": rate if seed != 3 else rate / 5, "final_mode": "both", "controls": controls}
+    def simulate(scene, params, controls, new_sim, ccfg):
+        sims.append(controls)
+        return {"r_suc": 0.0, "final_mode": None, "controls": controls, "rollout": object(),
+                **({"exploded": "NaN"} if controls == exploding else {})}
 
-    monkeypatch.setattr(planner, "verified_rollout", fake)
+    def complete(scene, models, params, sim, seed):
+        calls.append((sim["controls"], seed))
+        rate = rates[sim["controls"]]
+        return {**sim, "r_suc": rate if seed != 3 else rate / 5, "final_mode": "both"}
+
+    monkeypatch.setattr(planner, "simulated_rollout", simulate)
+    monkeypatch.setattr(planner, "completed_rollout", complete)
+    rates, exploding = {"a": 0.0, "b": 0.5, "c": 0.5}, None
     elite = [(-0.3, "a"), (-0.2, "b"), (-0.1, "c")]
     out = planner.best_verified(None, None, {}, elite, 3, None, None)
     assert out["controls"] == "b" and out["cost"] == -0.2  # b and c tie: the cheaper
     assert out["r_suc"] == 0.1  # the report's draw (seed 3), not the selection's 0.5
     assert calls[-1] == ("b", 3) and all(s != 3 for _, s in calls[:-1])
+    assert sims == ["a", "b", "c"]  # the report's draw reuses b's simulation
     assert [v["r_select"] for v in out["verified"]] == [0.0, 0.5, 0.5]
-    calls.clear()
+    calls.clear(), sims.clear()
     out = planner.best_verified(None, None, {}, elite[:1], 3, None, None)  # one candidate: the paper's
-    assert calls == [("a", 3)] and out["r_suc"] == 0.0 and "verified" not in out
+    assert calls == [("a", 3)] and sims == ["a"] and out["r_suc"] == 0.0 and "verified" not in out
     calls.clear()
-    monkeypatch.setattr(planner, "verified_rollout",
-                        lambda *a: calls.append((a[3], a[4])) or {"r_suc": 0.0, "final_mode": None, "controls": a[3],
-                                                                  **({"exploded": "NaN"} if a[3] == "b" else {})})
+    rates, exploding = {"a": 0.0, "b": 0.0, "c": 0.0}, "b"
     out = planner.best_verified(None, None, {}, elite, 3, None, None)  # nothing completes: the cheapest
     assert out["controls"] == "a" and out["r_suc"] == 0.0 and out["cost"] == -0.3
     assert [v.get("exploded") for v in out["verified"]] == [None, "NaN", None]  # the log says why
     assert calls[-1] == ("a", 3)  # with the report's seed: the draw one candidate would get
+
+
+def test_a_rollout_that_fails_the_physical_checks_is_never_completed(monkeypatch):
+    import plan.planner as planner
+
+    monkeypatch.setattr(planner, "complete_in_scene", lambda *a, **k: pytest.fail("completed a rejected rollout"))
+    for sim in ({"r_suc": 0.0, "final_mode": None, "exploded": "NaN"},
+                {"r_suc": 0.0, "final_mode": None, "controls": "a", "rollout": object(), "rejected": "telekinesis"}):
+        assert planner.completed_rollout(None, None, {"plan": {}}, sim, 0) == sim
 
 
 def test_the_planner_s_completion_check_overrides_only_its_own_keys():
