@@ -135,6 +135,13 @@ def test_add_an_object_and_retrain(tmp_path, hand):
     ev = evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again")
     assert rates(ev["completion_feasibility"]) == rates(again["completion_feasibility"])
     assert ev["completion_feasibility"]["seen"]["by_mode"]["both"]["grasps"] >= 1
+    for b in ev["completion_feasibility"]["seen"]["by_mode"].values():  # every failure has one first reason
+        assert abs(sum(b["failures"].values()) - (1 - b["rate"])) < 1e-3, b
+    only = evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again", splits=("unseen",))
+    assert set(only["completion_feasibility"]) == {"unseen"}  # drawn as in the full evaluation
+    assert rates(only["completion_feasibility"])["unseen"] == rates(ev["completion_feasibility"])["unseen"]
+    with pytest.raises(StageError, match="unknown split"):
+        evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again", splits=("unsene",))
     novel = ev["completion_feasibility"]["seen_novel"]["by_mode"]
     assert all(0 <= b["of_seen"] <= 1 and (b["rate"] is None) == (b["grasps"] == 0) for b in novel.values())
     # generators of this dataset on another (other certification settings): refused, unless asked for

@@ -31,11 +31,12 @@ def _cvae_eval(args) -> int:
 
     m = evaluate_generators(_params(args), Path(args.dataset), Path(args.cvae), args.grasps_per_cell,
                             args.max_grasps, params_path=args.params, other_dataset=args.other_dataset,
-                            check_override={k: True for k in ("refine", "cascade") if getattr(args, k)} or None)
+                            check_override={k: True for k in ("refine", "cascade") if getattr(args, k)} or None,
+                            splits=tuple(x for x in args.splits.split(",") if x))
     write_json(Path(args.out), m)
     cf = m["completion_feasibility"]
-    print(f"cvae-eval: completion feasibility seen {cf['seen']['mean']}, unseen {cf['unseen']['mean']} "
-          f"({m['eval_s']} s) -> {args.out}")
+    body = ", ".join(f"{k} {v['mean']}" for k, v in cf.items())
+    print(f"cvae-eval: completion feasibility {body} ({m['eval_s']} s) -> {args.out}")
     return 0
 
 
@@ -96,6 +97,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--cvae", default="data/train/cvae")
     q.add_argument("--grasps-per-cell", type=int, default=3, help="held-out grasps drawn per cell")
     q.add_argument("--max-grasps", type=int, default=120, help="at most this many per split")
+    q.add_argument("--splits", default="seen,unseen,seen_novel",
+                   help="comma-separated splits to evaluate (each drawn as in the full evaluation)")
     q.add_argument("--other-dataset", action="store_true",
                    help="generators trained on another dataset (compare two chains on this draw; "
                         "the unseen-object split is the clean comparison)")

@@ -94,11 +94,12 @@ def complete(model, cloud: np.ndarray, thumb: np.ndarray, index: np.ndarray, n: 
     return out.double().numpy()
 
 
-def feasible_completions(model, cell: PreparedCell, cloud: np.ndarray, thumb: np.ndarray, index: np.ndarray,
-                         n: int, seed: int, library=None, restarts: int = 8,
-                         check: CompletionCheck = CompletionCheck(), closure: str = "all") -> np.ndarray:
-    """(B, n) bool: which of ``n`` sampled completions per condition pass the check in ``cell``
-    (``closure``: see :func:`datagen.grasp_check.check_grasps`)."""
+def checked_completions(model, cell: PreparedCell, cloud: np.ndarray, thumb: np.ndarray, index: np.ndarray,
+                        n: int, seed: int, library=None, restarts: int = 8, check: CompletionCheck = CompletionCheck(),
+                        closure: str = "all") -> tuple[np.ndarray, np.ndarray]:
+    """``n`` sampled completions per condition checked in ``cell`` (``closure``: see
+    :func:`datagen.grasp_check.check_grasps`): (B, n) bool feasible, (B, n) str the first failed
+    criterion ('' where feasible)."""
     tips = complete(model, cloud, thumb, index, n, seed)
     B = len(tips)
     active = np.broadcast_to(contact_mask(model), (B * n, 5))
@@ -106,7 +107,12 @@ def feasible_completions(model, cell: PreparedCell, cloud: np.ndarray, thumb: np
     tips[~active] = 0.0  # the token of an absent finger is no position
     fixed = np.broadcast_to(given_fingers(model.mode), (B * n, 5))
     res = certify_completions(cell, tips, active, fixed, restarts, seed, library, check, closure)
-    return res.feasible.reshape(B, n)
+    return res.feasible.reshape(B, n), res.reason.reshape(B, n)
+
+
+def feasible_completions(*args, **kwargs) -> np.ndarray:
+    """(B, n) bool: which of the sampled completions pass (:func:`checked_completions`)."""
+    return checked_completions(*args, **kwargs)[0]
 
 
 def dataset_cell(ds_manifest: dict, cell_key: str, params: dict, manifests_root=None) -> PreparedCell:

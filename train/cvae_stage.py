@@ -20,7 +20,7 @@ from datagen.grasp_library import GraspLibrary
 from datagen.shard_io import read_json_record
 from pregrasp.errors import StageError
 from pregrasp.io.atomic_write import write_json
-from train.completion import CompletionCheck, dataset_cell, feasible_completions, generators_for, given_fingers
+from train.completion import CompletionCheck, checked_completions, dataset_cell, generators_for, given_fingers
 from train.cvae import MODES, CvaeConfig
 from train.fitting import make_trainer, save_checkpoint, seed_all
 from train.grasp_split import make_split
@@ -62,14 +62,28 @@ def novel_conditions(ds, split, mode: str, tolerance_m: float) -> np.ndarray:
     return novel
 
 
-def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int, manifests_root=None) -> dict:
+def failure_shares(reasons: list[str], n: int) -> dict:
+    """The share of ``n`` completions that failed first at each criterion of the check (most
+    common first; :attr:`datagen.grasp_check.CheckResult.reason`)."""
+    names, counts = np.unique(np.asarray(reasons, dtype=str), return_counts=True) if reasons else ([], [])
+    return {str(k): round(int(c) / n, 4) for c, k in sorted(zip(counts, names), reverse=True)} if n else {}
+
+
+SPLITS = ("seen", "unseen", "seen_novel")
+
+
+def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int, manifests_root=None,
+                     splits: tuple = SPLITS) -> dict:
     """Feasible fraction of ``cc['samples']`` completions per held-out grasp, per mode and split,
     and the fraction of the held-out grasps themselves that pass the same check (with the same IK
     warm starts from the training grasps): what a perfect generator would score.
 
     Splits: ``seen`` (held-out grasps of training objects), ``unseen`` (held-out objects) and
     ``seen_novel``: per mode, the held-out grasps of training objects whose given fingers are
-    farther than the IK tip tolerance from every training grasp's (:func:`novel_conditions`)."""
+    farther than the IK tip tolerance from every training grasp's (:func:`novel_conditions`).
+    Only ``splits`` are evaluated; the others are still drawn, so a split's draw is the same
+    whichever are asked for. Each mode also gives the share of completions that failed at each
+    criterion of the check (``failures``)."""
     train = split.split == "train"
     library = GraspLibrary(ds.contacts[train], ds.hand_q[train], ds.object_pose[train], ds.object_id[train])
     rng = np.random.default_rng(seed)
@@ -91,15 +105,18 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
         return sorted(rng.permutation(rows)[:cap].tolist()) if len(rows) > cap else rows
 
     def rate(mode: str, rows: list[int], which: str) -> dict:
-        rates, t0 = [], time.perf_counter()
+        rates, reasons, t0 = [], [], time.perf_counter()
         for i in tqdm(rows, desc=f"completions {which}/{mode}", leave=False):
             cell = cell_of(ds.cell_key[i])
             cloud = split.clouds[split.cloud_idx[i]]
-            f = feasible_completions(models[mode], cell, cloud, split.tips[i, :1], split.tips[i, 1:2],
-                                     int(cc["samples"]), seed + i, library, int(cc["check_restarts"]), check)
+            f, why = checked_completions(models[mode], cell, cloud, split.tips[i, :1], split.tips[i, 1:2],
+                                         int(cc["samples"]), seed + i, library, int(cc["check_restarts"]), check)
             rates.append(float(f.mean()))
+            reasons.extend(why[~f].tolist())
+        n_done = len(rates) * int(cc["samples"])
         return {"rate": round(float(np.mean(rates)), 4) if rates else None, "grasps": len(rates),
-                "checks_per_s": round(len(rates) * int(cc["samples"]) / max(time.perf_counter() - t0, 1e-9), 2)}
+                "checks_per_s": round(n_done / max(time.perf_counter() - t0, 1e-9), 2),
+                "failures": failure_shares(reasons, n_done)}
 
     def summary(by_mode: dict, rows: list[int]) -> dict:
         ok = [m["rate"] for m in by_mode.values() if m["rate"] is not None]
@@ -113,7 +130,10 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
     out: dict = {}
     for which in ("seen", "unseen"):
         rows = draw(split.split == which)
-        out[which] = summary({mode: rate(mode, rows, which) for mode in MODES}, rows)
+        if which in splits:
+            out[which] = summary({mode: rate(mode, rows, which) for mode in MODES}, rows)
+    if "seen_novel" not in splits:
+        return out
     tol = float(params.get("datagen", {}).get("ik", {}).get("tip_tolerance_m", 0.005))
     by_mode, union = {}, set()
     seen = split.split == "seen"
@@ -188,7 +208,8 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
 
 def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_per_cell: int | None = None,
                         max_grasps: int | None = None, params_path=None, manifests_root=None,
-                        other_dataset: bool = False, check_override: dict | None = None) -> dict:
+                        other_dataset: bool = False, check_override: dict | None = None,
+                        splits: tuple = SPLITS) -> dict:
     """Completion feasibility of the saved generators in ``cvae_dir`` on ``dataset_dir``'s hold-out
     split: the split, check and seed of :func:`run_train_cvae`, with ``grasps_per_cell`` and
     ``max_grasps`` (default: ``train.cvae``'s) in place of its evaluation size. The training run's
@@ -204,6 +225,9 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
     true}``: what refinement would give these generators; ``{"cascade": true}``: the
     single-finger generators cascaded into the pair one, :mod:`train.cascade`). The generators
     load with the params' own hash, which covers the check they were trained and evaluated with."""
+    bad = sorted(set(splits) - set(SPLITS))
+    if bad or not splits:
+        raise StageError(f"unknown split(s) {', '.join(bad) or '(none given)'}; valid: {', '.join(SPLITS)}")
     tc = train_section(params, params_path)
     cc = dict(tc["cvae"])
     if grasps_per_cell is not None:
@@ -226,7 +250,7 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
         CompletionCheck.from_dict(check)  # an unknown key fails here, naming the field
         params = {**params, "train": {**params["train"], "completion_check": check}}
     t0 = time.perf_counter()
-    rates = completion_rates(models, ds, split, params, cc, int(tc["seed"]), manifests_root)
+    rates = completion_rates(models, ds, split, params, cc, int(tc["seed"]), manifests_root, tuple(splits))
     return {"completion_feasibility": rates, "eval_grasps_per_cell": int(cc["eval_grasps_per_cell"]),
             "eval_max_grasps": int(cc.get("eval_max_grasps", 0)), "eval_s": round(time.perf_counter() - t0, 2),
             "cvae_dir": str(cvae_dir), "dataset_params_hash": ds.params_hash,
