@@ -63,10 +63,10 @@ def novel_conditions(ds, split, mode: str, tolerance_m: float) -> np.ndarray:
 
 
 def failure_shares(reasons: list[str], n: int) -> dict:
-    """The share of ``n`` completions that failed first at each criterion of the check (most
-    common first; :attr:`datagen.grasp_check.CheckResult.reason`)."""
+    """The share of ``n`` completions that failed first at each criterion of the check
+    (:attr:`datagen.grasp_check.CheckResult.reason`), by criterion name."""
     names, counts = np.unique(np.asarray(reasons, dtype=str), return_counts=True) if reasons else ([], [])
-    return {str(k): round(int(c) / n, 4) for c, k in sorted(zip(counts, names), reverse=True)} if n else {}
+    return {str(k): round(int(c) / n, 4) for k, c in zip(names, counts)} if n else {}
 
 
 SPLITS = ("seen", "unseen", "seen_novel")
