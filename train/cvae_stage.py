@@ -7,6 +7,7 @@ Outputs in ``OUT``: ``cvae_<mode>.ckpt`` (Lightning checkpoints) and ``metrics.j
 from __future__ import annotations
 
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -62,11 +63,10 @@ def novel_conditions(ds, split, mode: str, tolerance_m: float) -> np.ndarray:
     return novel
 
 
-def failure_shares(reasons: list[str], n: int) -> dict:
+def failure_shares(reasons: Counter, n: int) -> dict:
     """The share of ``n`` completions that failed first at each criterion of the check
-    (:attr:`datagen.grasp_check.CheckResult.reason`), by criterion name."""
-    names, counts = np.unique(np.asarray(reasons, dtype=str), return_counts=True) if reasons else ([], [])
-    return {str(k): round(int(c) / n, 4) for k, c in zip(names, counts)} if n else {}
+    (:attr:`datagen.grasp_check.CheckResult.reason` counted), by criterion name."""
+    return {k: round(c / n, 4) for k, c in sorted(reasons.items())} if n else {}
 
 
 SPLITS = ("seen", "unseen", "seen_novel")
@@ -105,14 +105,14 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
         return sorted(rng.permutation(rows)[:cap].tolist()) if len(rows) > cap else rows
 
     def rate(mode: str, rows: list[int], which: str) -> dict:
-        rates, reasons, t0 = [], [], time.perf_counter()
+        rates, reasons, t0 = [], Counter(), time.perf_counter()
         for i in tqdm(rows, desc=f"completions {which}/{mode}", leave=False):
             cell = cell_of(ds.cell_key[i])
             cloud = split.clouds[split.cloud_idx[i]]
             f, why = checked_completions(models[mode], cell, cloud, split.tips[i, :1], split.tips[i, 1:2],
                                          int(cc["samples"]), seed + i, library, int(cc["check_restarts"]), check)
             rates.append(float(f.mean()))
-            reasons.extend(why[~f].tolist())
+            reasons.update(str(r) for r in why[~f])
         n_done = len(rates) * int(cc["samples"])
         return {"rate": round(float(np.mean(rates)), 4) if rates else None, "grasps": len(rates),
                 "checks_per_s": round(n_done / max(time.perf_counter() - t0, 1e-9), 2),
