@@ -89,6 +89,7 @@ train:
   completion_check:       # how completions are certified (train/completion.py): metrics, labels, planner
     candidates: 16        # IK restarts, closest first, that get the collision checks (all of them here)
     exposed: true         # project fingertips onto the surface clear of obstacles only
+    projection: mesh      # onto the mesh's closest point (samples: the nearest random surface sample; datagen/grasp_check.py)
     refine: false         # slide predicted fingers to where the hand reaches first (datagen/grasp_refine.py)
   labels:
     closure: any3         # a label counts completions the planner would accept (paper 4.2: any 3 fingers)

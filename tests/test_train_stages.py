@@ -67,7 +67,7 @@ def test_check_recertifies_dataset_grasps_independently(cell_and_batch, hand):
     T = cell.T
     for k in np.flatnonzero(r.feasible):  # pinocchio, not our FK, puts the tips on the contacts
         tips = hand.fingertips_pinocchio(r.hand_q[k])
-        world = cell.pts[r.contact_idx[k]] @ T[:3, :3].T + T[:3, 3]
+        world = r.contacts[k] @ T[:3, :3].T + T[:3, 3]
         assert np.linalg.norm(tips - world, axis=1).max() <= 0.005
     squashed = np.repeat(b.contacts[:1, :1], 5, axis=1)  # five fingers on one point
     far = b.contacts[:1] * 0 + cell.pts[cell.clear_of_obstacles][0]  # same
@@ -228,9 +228,11 @@ def test_exposed_projection_skips_occluded_faces(cell_and_batch):
 
     buried = copy.copy(cell)
     buried.clear_of_obstacles = np.zeros_like(cell.clear_of_obstacles)
+    buried.clear_at = lambda points, normals: np.zeros(len(points), bool)
     del buried._exposed
     assert buried.exposed is None
-    assert set(check_grasps(buried, b.contacts, exposed=True).reason) == {"occluded_contact"}
+    for how in ("mesh", "samples"):
+        assert set(check_grasps(buried, b.contacts, exposed=True, projection=how).reason) == {"occluded_contact"}
 
 
 def test_refinement_slides_only_free_fingers_and_its_grasps_certify(cell_and_batch, hand):

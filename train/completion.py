@@ -15,9 +15,10 @@ import numpy as np
 import torch
 
 from datagen.cell import PreparedCell
-from datagen.grasp_check import CheckResult, check_grasps
+from datagen.grasp_check import PROJECTIONS, CheckResult, check_grasps
 from datagen.grasp_refine import RefineConfig, refine_grasps
 from pregrasp.config_dict import config_from_dict
+from pregrasp.errors import ManifestError
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,10 @@ class CompletionCheck:
     candidates: int = 3
     """IK restarts, closest first, that get the collision checks."""
     exposed: bool = False
-    """Project fingertips onto the surface clear of obstacles (:func:`datagen.grasp_check.project`)."""
+    """Project fingertips onto the surface clear of obstacles (:func:`datagen.grasp_check.project_to_mesh`)."""
+    projection: str = "mesh"
+    """Onto the closest point of the mesh, or the nearest random surface sample
+    (:data:`datagen.grasp_check.PROJECTIONS`)."""
     refine: bool = False
     """Slide the predicted fingers to where the hand reaches first (:mod:`datagen.grasp_refine`)."""
     refine_rounds: int = 4
@@ -43,7 +47,11 @@ class CompletionCheck:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CompletionCheck":
-        return config_from_dict(cls, d, "train.completion_check")
+        c = config_from_dict(cls, d, "train.completion_check")
+        if c.projection not in PROJECTIONS:
+            raise ManifestError(f"expected one of {', '.join(PROJECTIONS)}, got {c.projection!r}",
+                                field="train.completion_check.projection")
+        return c
 
 
 def certify_completions(cell: PreparedCell, tips: np.ndarray, active: np.ndarray, fixed: np.ndarray,
@@ -58,7 +66,8 @@ def certify_completions(cell: PreparedCell, tips: np.ndarray, active: np.ndarray
                           restarts=restarts, seed=seed, library=library)
         tips, q0 = r.tips, r.q
     return check_grasps(cell, tips, active, restarts=restarts, seed=seed, library=library, closure=closure,
-                        q_init=q0, candidates=check.candidates, exposed=check.exposed)
+                        q_init=q0, candidates=check.candidates, exposed=check.exposed,
+                        projection=check.projection)
 
 
 def generators_for(models: dict, check: CompletionCheck) -> dict:

@@ -123,6 +123,7 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
         # the ceiling the check itself puts on these rates: the held-out grasps as they are
         recall = [bool(check_grasps(cell_of(ds.cell_key[i]), ds.contacts[i:i + 1], restarts=int(cc["check_restarts"]),
                                     candidates=check.candidates, exposed=check.exposed,
+                                    projection=check.projection,
                                     seed=seed + i, library=library).feasible[0]) for i in rows]
         return {"by_mode": by_mode, "mean": round(float(np.mean(ok)), 4) if ok else None,
                 "check_recall_on_dataset_grasps": round(float(np.mean(recall)), 4) if recall else None}
