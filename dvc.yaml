@@ -39,6 +39,9 @@ stages:
       - data/datagen/dataset.json
       - train
       - datagen/grasp_check.py
+      - datagen/surface_projection.py
+      - datagen/grasp_refine.py
+      - datagen/cell.py
       - datagen/grasp_library.py
     params:
       - profile
@@ -59,6 +62,9 @@ stages:
       - train/score_labels.py
       - train/completion.py
       - datagen/grasp_check.py
+      - datagen/surface_projection.py
+      - datagen/grasp_refine.py
+      - datagen/cell.py
     params:
       - profile
       - profiles
@@ -110,6 +116,9 @@ stages:
       - train/label_mining.py
       - train/completion.py
       - datagen/grasp_check.py
+      - datagen/surface_projection.py
+      - datagen/grasp_refine.py
+      - datagen/cell.py
     params:
       - profile
       - profiles

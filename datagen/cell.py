@@ -91,8 +91,11 @@ class PreparedCell:
         self.tree = cKDTree(self.pts)
         if contact_rule not in CONTACT_RULES:
             raise ValueError(f"contact_rule must be one of {CONTACT_RULES}, got {contact_rule!r}")
-        self.contact_rule = contact_rule
-        self.clear_of_obstacles = self.clear_at(self.pts, self.nrm)
+        if contact_rule == "pad":
+            self.clear_of_obstacles = pad_clear_of_boxes(self.to_world(self.pts), self.to_world(self.nrm, vec=True),
+                                                         self.ctx.boxes, CONTACT_CLEARANCE_M)
+        else:
+            self.clear_of_obstacles = clear_of_boxes(self.to_world(self.pts), self.ctx.boxes, CONTACT_CLEARANCE_M)
         self.center = self.obj.vertices.mean(0)
         self.stats: Counter = Counter()
 
@@ -105,14 +108,6 @@ class PreparedCell:
             ok = np.flatnonzero(self.clear_of_obstacles)
             self._exposed = (cKDTree(self.pts[ok]), ok) if len(ok) else None
         return self._exposed
-
-    def clear_at(self, points_obj: np.ndarray, normals_obj: np.ndarray) -> np.ndarray:
-        """(N,) True where a pad may press the object-frame surface points (N, 3) with outward
-        normals (N, 3) in this cell's context (the cell's contact rule, :data:`CONTACT_RULES`)."""
-        pw, nw = self.to_world(points_obj), self.to_world(normals_obj, vec=True)
-        if self.contact_rule == "pad":
-            return pad_clear_of_boxes(pw, nw, self.ctx.boxes, CONTACT_CLEARANCE_M)
-        return clear_of_boxes(pw, self.ctx.boxes, CONTACT_CLEARANCE_M)
 
     def to_world(self, p: np.ndarray, vec: bool = False) -> np.ndarray:
         R, t = self.T[:3, :3], self.T[:3, 3]

@@ -2,8 +2,8 @@
 score labels, the planner's final grasp): fingertip positions in, certified or not out.
 
 Each proposed fingertip is projected onto the object's surface (``projection``, see
-:data:`PROJECTIONS`): by default onto the closest point of the mesh, with that triangle's outward
-normal as the contact normal. A grasp then passes when
+:mod:`datagen.surface_projection`): by default onto the closest point of the mesh, with that
+triangle's outward normal as the contact normal. A grasp then passes when
 
 1. every contacting fingertip lands on a sample clear of obstacles (a pad cannot press on a face
    lying on the table or flush against a wall) and no two contacts are closer than
@@ -23,9 +23,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import trimesh
 
 from datagen.cell import MIN_CONTACT_SPACING_M, PreparedCell
+from datagen.surface_projection import projected_contacts
 from pregrasp.feasibility.hand_ik import (
     PALM_GRASP_POINT,
     far_off,
@@ -37,18 +37,6 @@ from pregrasp.feasibility.hand_ik import (
 from pregrasp.feasibility.kinematic_check import HOPELESS, check_grasp
 from pregrasp.feasibility.wrench_batched import wrench_closure_batched
 
-PROJECTIONS = ("mesh", "samples")
-"""Where a proposed fingertip lands on the object (``train.completion_check.projection``).
-
-``mesh``: the closest point of the object's mesh, with its triangle's outward normal; a function
-of the fingertip alone. ``samples``: the nearest of the cell's dense random surface samples
-(:data:`datagen.cell.SURFACE_SAMPLES`), with its triangle's normal. Measured on the sanity
-cracker box (a final state whose thumb sits on the box's rounded bottom edge): with ``samples``
-the thumb's normal came out 2 to 34 degrees below the horizontal depending only on the cell's
-sampling seed, and its 20 completions passed 0 of 20 under five of eight seeds and 11 to 19 of
-20 under the other three; the check of one grasp should not depend on a random draw. A dataset
-grasp, whose contacts are samples, lands on itself either way."""
-
 
 @dataclass
 class CheckResult:
@@ -59,60 +47,6 @@ class CheckResult:
     contacts: np.ndarray  # (K, 5, 3) object frame, metres: the projected contacts (zeros when not in contact)
     normals: np.ndarray  # (K, 5, 3) their outward unit normals, object frame
     hand_q: np.ndarray  # (K, nq) the certified configuration (zeros when infeasible)
-
-
-def project(cell: PreparedCell, points_obj: np.ndarray, exposed: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest surface samples of object-frame points (..., 3): (indices (...), distances (...)).
-    ``exposed``: only among the samples clear of obstacles (a face lying on the table is no
-    candidate; :attr:`PreparedCell.exposed`)."""
-    pts = np.asarray(points_obj, float)
-    if exposed and cell.exposed is not None:  # with nothing exposed, the nearest (occluded) sample
-        tree, ok = cell.exposed
-        d, j = tree.query(pts.reshape(-1, 3))
-        idx = ok[j]
-    else:
-        d, idx = cell.tree.query(pts.reshape(-1, 3))
-    return idx.reshape(pts.shape[:-1]), d.reshape(pts.shape[:-1])
-
-
-def project_to_mesh(cell: PreparedCell, points_obj: np.ndarray, exposed: bool = False
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Closest points of the object's mesh to object-frame points (N, 3): (points (N, 3), outward
-    normals (N, 3), clear (N,) bool: a pad may press there, :meth:`PreparedCell.clear_at`).
-
-    ``exposed``: a point whose closest mesh point is not clear (a face lying on the table) moves
-    to the nearest surface sample that is (:func:`project`), as the sample projection does; with
-    no sample clear it stays where it is, not clear."""
-    pts = np.asarray(points_obj, float).reshape(-1, 3)
-    if len(pts) == 0:
-        return pts.copy(), pts.copy(), np.zeros(0, bool)
-    # trimesh's exact query (about 0.2 ms a point on a 16k-triangle YCB mesh): a small share of
-    # a completion's IK, and not worth a hand-written BVH
-    c, _, tri = trimesh.proximity.closest_point(cell.obj.mesh, pts)
-    n = np.asarray(cell.obj.mesh.face_normals)[tri]
-    clear = cell.clear_at(c, n)
-    if exposed and cell.exposed is not None and not clear.all():
-        hid = np.flatnonzero(~clear)
-        j, _ = project(cell, pts[hid], exposed=True)
-        c[hid], n[hid], clear[hid] = cell.pts[j], cell.nrm[j], cell.clear_of_obstacles[j]
-    return c, n, clear
-
-
-def projected_contacts(cell: PreparedCell, tips: np.ndarray, active: np.ndarray, exposed: bool = False,
-                       projection: str = "mesh") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Fingertips (K, 5, 3) object frame projected onto the object (:data:`PROJECTIONS`), the
-    ``active`` (K, 5) ones only: (contacts (K, 5, 3), outward normals (K, 5, 3), clear (K, 5) bool);
-    inactive fingers get zeros and count as clear."""
-    if projection not in PROJECTIONS:
-        raise ValueError(f"projection must be one of {PROJECTIONS}, got {projection!r}")
-    K = len(tips)
-    c, n, clear = np.zeros((K, 5, 3)), np.zeros((K, 5, 3)), np.ones((K, 5), bool)
-    if projection == "mesh":
-        c[active], n[active], clear[active] = project_to_mesh(cell, tips[active], exposed)
-    else:
-        idx, _ = project(cell, tips[active], exposed)
-        c[active], n[active], clear[active] = cell.pts[idx], cell.nrm[idx], cell.clear_of_obstacles[idx]
-    return c, n, clear
 
 
 def opposition_guesses(hand, contacts_w: np.ndarray, normals_w: np.ndarray, active: np.ndarray, n: int,
@@ -180,8 +114,9 @@ def check_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.ndar
     :mod:`datagen.grasp_refine`), taking the place of one opposition guess.
     ``candidates``: how many restarts, closest first, get the collision checks.
     ``exposed``: project the fingertips onto the surface clear of obstacles only (see
-    :func:`project_to_mesh`), instead of onto the closest point, which may lie on an occluded face.
-    ``projection``: onto the mesh or the cell's surface samples (:data:`PROJECTIONS`)."""
+    :func:`~datagen.surface_projection.project_to_mesh`), instead of onto the closest point, which
+    may lie on an occluded face. ``projection``: onto the mesh or the cell's surface samples
+    (:data:`~datagen.surface_projection.PROJECTIONS`)."""
     tips = np.asarray(fingertips_obj, float).reshape(-1, 5, 3)
     K = len(tips)
     active = np.ones((K, 5), bool) if active is None else np.asarray(active, bool)

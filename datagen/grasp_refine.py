@@ -7,7 +7,8 @@ feasible grasp lies next to it. Refinement alternates
 
 1. fingertip IK towards the current targets (every restart, batched), and
 2. re-targeting each *free* finger (contacting, not fixed) to the surface sample nearest its
-   current fingertip, among the samples clear of obstacles,
+   current fingertip, among the samples clear of obstacles (a search over candidates, so random
+   samples are fine here: the check then lands a refined finger on its own sample),
 
 for a few rounds, then keeps the restart with the smallest tip error. The fixed fingers (the
 thumb and/or index contacts that the manipulation produced) never move. A free finger may slide
@@ -31,7 +32,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from datagen.cell import PreparedCell
-from datagen.grasp_check import ik_starts, project
+from datagen.grasp_check import ik_starts
+from datagen.surface_projection import projected_contacts
 from pregrasp.feasibility.hand_ik import solve_ik
 
 
@@ -61,16 +63,15 @@ class Refined:
 
 def refine_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.ndarray, fixed: np.ndarray,
                   cfg: RefineConfig = RefineConfig(), restarts: int = 8, seed: int = 0,
-                  library=None) -> Refined:
+                  library=None, projection: str = "mesh") -> Refined:
     """Refine K proposals: fingertips (K, 5, 3) object frame; ``active`` (K, 5) contacting fingers;
-    ``fixed`` (K, 5) fingers whose contacts must not move (a subset of ``active``)."""
+    ``fixed`` (K, 5) fingers whose contacts must not move (a subset of ``active``). The proposals
+    start where the check would put them (``projection``, :mod:`datagen.surface_projection`)."""
     tips = np.asarray(fingertips_obj, float)
     K = len(tips)
     active, fixed = np.asarray(active, bool), np.asarray(fixed, bool) & np.asarray(active, bool)
     free = active & ~fixed
-    idx, _ = project(cell, tips)
-    c0 = cell.pts[idx]
-    n0 = cell.nrm[idx]
+    c0, n0, _ = projected_contacts(cell, tips, active, projection=projection)
     if K == 0 or not free.any() or cell.exposed is None:
         return Refined(tips=np.where(active[..., None], c0, tips), q=np.zeros((K, cell.hand.nq)),
                        slide_m=np.zeros((K, 5)))

@@ -16,9 +16,12 @@ exactly those places; ``w`` removes the ones that fail on geometry alone. IK and
 still judged by ``f_theta`` only.
 
 In context (``exposed``, given the object's pose and the scene's boxes) the completions are
-projected onto the surface samples clear of obstacles, as the check itself projects them
-(``train.completion_check.exposed``). Without that the prior passes grasps that need the face a
-box stands on: measured on the food-container scene, final states whose prior was 0.6-0.8 had
+projected onto the surface samples clear of obstacles, as the check projects them with
+``train.completion_check.exposed`` (the check itself projects onto the mesh's closest point,
+:mod:`datagen.surface_projection`; the prior keeps the nearest sample: it projects tens of
+thousands of fingertips per call, where the mesh query costs about 0.2 ms a point). Without
+the exposed projection the prior passes grasps that need the face a box stands on: measured
+on the food-container scene, final states whose prior was 0.6-0.8 had
 every one of their completions fail wrench closure once the check moved those fingers off the
 occluded face.
 

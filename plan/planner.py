@@ -25,7 +25,6 @@ from plan.fingertip_world import FingertipConfig, FingertipWorld
 from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
 from plan.rollout import BLOCKED_OVERLAP_M, MODE_NAMES, PathSimulator
-from pregrasp.config_dict import config_from_dict
 from pregrasp.errors import ManifestError, SimulationError
 from pregrasp.feasibility.wrench_config import WrenchConfig
 from pregrasp.geometry.point_cloud import surface_points
@@ -131,7 +130,7 @@ def plan_completion_check(params: dict) -> CompletionCheck:
     if not isinstance(own, dict):
         raise ManifestError(f"expected a mapping of train.completion_check keys or null, got {own!r}",
                             field="plan.completion_check")
-    config_from_dict(CompletionCheck, own, "plan.completion_check")  # its own keys, named as its own
+    CompletionCheck.from_dict(own, "plan.completion_check")  # its own keys and values, named as its own
     return CompletionCheck.from_dict({**(params["train"].get("completion_check") or {}), **own})
 
 
@@ -139,8 +138,11 @@ def scene_cell(scene, pose: np.ndarray, seed: int, params: dict) -> PreparedCell
     """The datagen check's cell for the scene's object at ``pose`` (4, 4) among the scene's boxes;
     ``seed`` draws its surface samples (``plan.contact_rule`` says which a pad may press)."""
     geom = ContextGeometry(context_id=f"scene:{scene.manifest.id}", object_pose=pose, boxes=scene.boxes)
-    return PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom,
-                        contact_rule=str(params["plan"].get("contact_rule", "distance")))
+    rule = str(params["plan"].get("contact_rule", "distance"))
+    cell = PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom,
+                        contact_rule=rule)
+    cell.contact_rule = rule  # for the check's projection (datagen.surface_projection.contact_rule)
+    return cell
 
 
 def complete_at(scene, models: Models, contacts: np.ndarray, active: np.ndarray, pose: np.ndarray, n: int, seed: int,

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from datagen.cell import PreparedCell
-from datagen.grasp_check import project, project_to_mesh, projected_contacts
+from datagen.surface_projection import project, project_to_mesh, projected_contacts
 from pregrasp.errors import ManifestError
 from pregrasp.params import resolve_params
 from train.completion import CompletionCheck
@@ -41,13 +41,19 @@ def test_a_lifted_point_lands_on_its_foot_whatever_the_sampling_seed(box_cells):
 
 def test_exposed_mesh_projection_leaves_the_face_on_the_table(box_cells):
     """A point under the box (the face it stands on) is not clear on the mesh; with ``exposed`` it
-    moves to the nearest clear sample, as the sample projection moves it."""
+    moves onto the clear part of the surface, about as near as the nearest clear sample (within
+    the clear part's triangle size) and not much nearer: the side's band just above the table,
+    not the top face."""
+    from datagen.surface_projection import CLEAR_EDGE_M
+
     cell = box_cells[0]
     hidden = np.flatnonzero(~cell.clear_of_obstacles)[:20]
     q = cell.pts[hidden] - 0.002 * cell.nrm[hidden]  # just inside the bottom face
     assert not project_to_mesh(cell, q)[2].any()
     c, _, clear = project_to_mesh(cell, q, exposed=True)
-    assert clear.all() and np.allclose(c, cell.pts[project(cell, q, exposed=True)[0]])
+    d = np.linalg.norm(c - q, axis=1)
+    _, d_sample = project(cell, q, exposed=True)
+    assert clear.all() and (d <= d_sample + CLEAR_EDGE_M).all() and (d >= d_sample - CLEAR_EDGE_M).all()
 
 
 def test_inactive_fingers_are_not_projected(box_cells):
@@ -69,3 +75,53 @@ def test_an_unknown_projection_is_a_config_error():
     assert CompletionCheck.from_dict(None).projection == "mesh"
     with pytest.raises(ManifestError, match="train.completion_check.projection"):
         CompletionCheck.from_dict({"projection": "nearest"})
+
+
+def test_exposed_keeps_clear_points_exact_and_moves_hidden_ones_onto_clear_triangles(box_cells):
+    """A batch mixing points over clear faces and points under the box: the first keep their
+    exact feet, the others land on a clear part of the mesh, the same under both cell seeds
+    (the clear triangles, not the random samples, decide where)."""
+    cell = box_cells[0]
+    feet, _, q = lifted(cell, 30)
+    hidden = np.flatnonzero(~cell.clear_of_obstacles)[:30]
+    under = cell.pts[hidden] - 0.002 * cell.nrm[hidden]
+    mixed = np.concatenate([q, under])
+    out = [project_to_mesh(c, mixed, exposed=True) for c in box_cells]
+    for c, n, clear in out:
+        assert np.abs(c[:30] - feet).max() < 1e-9 and clear.all()
+    assert np.abs(out[0][0] - out[1][0]).max() < 1e-9  # no sampling seed in the answer
+
+
+def test_the_check_and_the_completion_check_pass_the_projection_on(box_cells):
+    """``check_grasps`` and ``certify_completions`` report the contacts where the chosen
+    projection put them: the exact feet with ``mesh``, the nearest samples with ``samples``."""
+    from datagen.grasp_check import check_grasps
+    from train.completion import certify_completions
+
+    cell = box_cells[1]
+    feet, _, q = lifted(box_cells[0], 10)  # feet drawn from the other cell's samples
+    tips = q.reshape(2, 5, 3)
+    act = np.ones((2, 5), bool)
+    fixed = np.zeros((2, 5), bool)
+    near = cell.pts[project(cell, q)[0]].reshape(2, 5, 3)
+    for how, want in (("mesh", feet.reshape(2, 5, 3)), ("samples", near)):
+        r = check_grasps(cell, tips, act, restarts=2, projection=how)
+        assert np.abs(r.contacts - want).max() < 1e-9
+        r = certify_completions(cell, tips, act, fixed, 2, 0, check=CompletionCheck(projection=how))
+        assert np.abs(r.contacts - want).max() < 1e-9
+    assert np.abs(near - feet.reshape(2, 5, 3)).max() > 1e-4  # the two differ here
+
+
+def test_a_cell_judged_by_the_pad_rule_must_say_so():
+    """A ruler lying on the table, its samples judged by the pad rule: projecting onto its mesh
+    needs the rule recorded on the cell (the planner's scene cells do), else a clear error
+    rather than a silent second rule."""
+    params = resolve_params(profile="smoke")
+    cell = PreparedCell("ruler", "table", (1.0, 1.0, 1.0), 0, params, None, contact_rule="pad")
+    q = cell.pts[:5] + 0.001 * cell.nrm[:5]
+    with pytest.raises(ValueError, match="contact rule"):
+        project_to_mesh(cell, q)
+    cell.contact_rule = "pad"
+    c, n, clear = project_to_mesh(cell, q)
+    assert np.abs(c - cell.pts[:5]).max() < 1e-9 and np.array_equal(clear, cell.clear_of_obstacles[:5])
+    assert cell.clear_of_obstacles.any()  # the pad rule lets a pad press its top face

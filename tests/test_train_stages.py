@@ -206,7 +206,8 @@ def test_add_an_object_and_retrain(tmp_path, hand):
 
 
 def test_exposed_projection_skips_occluded_faces(cell_and_batch):
-    from datagen.grasp_check import check_grasps, project
+    from datagen.grasp_check import check_grasps
+    from datagen.surface_projection import project
 
     cell, b = cell_and_batch
     hidden = np.flatnonzero(~cell.clear_of_obstacles)
@@ -225,20 +226,29 @@ def test_exposed_projection_skips_occluded_faces(cell_and_batch):
     assert check_grasps(cell, g, exposed=True).reason[0] != "occluded_contact"
     # nothing exposed at all (a 2 mm ruler on a table): every grasp is occluded, no crash
     import copy
+    from dataclasses import replace
 
-    buried = copy.copy(cell)
-    buried.clear_of_obstacles = np.zeros_like(cell.clear_of_obstacles)
-    buried.clear_at = lambda points, normals: np.zeros(len(points), bool)
-    del buried._exposed
+    from datagen.cell import clear_of_boxes
+    from pregrasp.hand.hand_geometry import Box
+
+    buried = copy.copy(cell)  # a box swallowing the whole object, the cell's caches dropped
+    T = np.eye(4)
+    T[:3, 3] = cell.T[:3, 3]
+    buried.ctx = replace(cell.ctx, boxes=[*cell.ctx.boxes, Box(pose=T, half_extents_m=np.full(3, 1.0))])
+    buried.clear_of_obstacles = clear_of_boxes(buried.to_world(cell.pts), buried.ctx.boxes, 0.008)
+    assert not buried.clear_of_obstacles.any()
+    for cached in ("_exposed", "_surface"):
+        buried.__dict__.pop(cached, None)
     assert buried.exposed is None
     for how in ("mesh", "samples"):
         assert set(check_grasps(buried, b.contacts, exposed=True, projection=how).reason) == {"occluded_contact"}
 
 
 def test_refinement_slides_only_free_fingers_and_its_grasps_certify(cell_and_batch, hand):
-    from datagen.grasp_check import check_grasps, project
+    from datagen.grasp_check import check_grasps
     from datagen.grasp_library import GraspLibrary
     from datagen.grasp_refine import RefineConfig, refine_grasps
+    from datagen.surface_projection import project, projected_contacts
     from pregrasp.feasibility.wrench_lp import wrench_lp_margin
 
     cell, b = cell_and_batch
@@ -246,13 +256,14 @@ def test_refinement_slides_only_free_fingers_and_its_grasps_certify(cell_and_bat
     rng = np.random.default_rng(3)
     props = np.repeat(b.contacts, 4, axis=0)
     props[:, 2:] += rng.normal(scale=0.012, size=props[:, 2:].shape)  # middle, ring, little off by ~2 cm
+    props = np.concatenate([b.contacts, props])  # the certified grasps themselves, refined too
     act = np.ones((len(props), 5), bool)
     fixed = np.zeros_like(act)
     fixed[:, :2] = True
     cfg = RefineConfig(max_slide_m=0.03)
     r = refine_grasps(cell, props, act, fixed, cfg, restarts=8, seed=0, library=lib)
-    idx0, _ = project(cell, props)
-    assert np.array_equal(r.tips[:, :2], cell.pts[idx0[:, :2]])  # thumb and index never move
+    c0, _, _ = projected_contacts(cell, props, act)  # where the check puts them (the mesh)
+    assert np.array_equal(r.tips[:, :2], c0[:, :2])  # thumb and index never move
     idx, d = project(cell, r.tips[:, 2:], exposed=True)
     assert np.allclose(d, 0.0) and cell.clear_of_obstacles[idx].all()  # slid onto exposed samples
     assert r.slide_m.max() <= cfg.max_slide_m + 0.01  # the bound, plus at most a sample spacing
@@ -262,8 +273,9 @@ def test_refinement_slides_only_free_fingers_and_its_grasps_certify(cell_and_bat
     err = np.linalg.norm(p - (r.tips @ T[:3, :3].T + T[:3, 3]), axis=-1).max(1)
     assert np.mean(err < 0.002) >= 0.5
     res = check_grasps(cell, r.tips, act, restarts=8, library=lib, q_init=r.q, candidates=8)
+    assert res.feasible.any()
     for k in np.flatnonzero(res.feasible):  # independently: HiGHS wrench closure, pinocchio fingertips
-        c, n = cell.pts[res.contact_idx[k]], cell.nrm[res.contact_idx[k]]
+        c, n = res.contacts[k], res.normals[k]
         assert wrench_lp_margin(c, n, cell.wcfg.mu) > 1e-6
         tips = hand.fingertips_pinocchio(res.hand_q[k])
         assert np.linalg.norm(tips - (c @ T[:3, :3].T + T[:3, 3]), axis=1).max() <= 0.005

@@ -15,8 +15,9 @@ import numpy as np
 import torch
 
 from datagen.cell import PreparedCell
-from datagen.grasp_check import PROJECTIONS, CheckResult, check_grasps
+from datagen.grasp_check import CheckResult, check_grasps
 from datagen.grasp_refine import RefineConfig, refine_grasps
+from datagen.surface_projection import PROJECTIONS
 from pregrasp.config_dict import config_from_dict
 from pregrasp.errors import ManifestError
 
@@ -32,10 +33,10 @@ class CompletionCheck:
     candidates: int = 3
     """IK restarts, closest first, that get the collision checks."""
     exposed: bool = False
-    """Project fingertips onto the surface clear of obstacles (:func:`datagen.grasp_check.project_to_mesh`)."""
+    """Project fingertips onto the surface clear of obstacles (:func:`datagen.surface_projection.project_to_mesh`)."""
     projection: str = "mesh"
     """Onto the closest point of the mesh, or the nearest random surface sample
-    (:data:`datagen.grasp_check.PROJECTIONS`)."""
+    (:data:`datagen.surface_projection.PROJECTIONS`)."""
     refine: bool = False
     """Slide the predicted fingers to where the hand reaches first (:mod:`datagen.grasp_refine`)."""
     refine_rounds: int = 4
@@ -46,11 +47,11 @@ class CompletionCheck:
     how completions are made, not how they are checked."""
 
     @classmethod
-    def from_dict(cls, d: dict | None) -> "CompletionCheck":
-        c = config_from_dict(cls, d, "train.completion_check")
+    def from_dict(cls, d: dict | None, section: str = "train.completion_check") -> "CompletionCheck":
+        c = config_from_dict(cls, d, section)
         if c.projection not in PROJECTIONS:
             raise ManifestError(f"expected one of {', '.join(PROJECTIONS)}, got {c.projection!r}",
-                                field="train.completion_check.projection")
+                                field=f"{section}.projection")
         return c
 
 
@@ -63,7 +64,7 @@ def certify_completions(cell: PreparedCell, tips: np.ndarray, active: np.ndarray
     if check.refine:
         r = refine_grasps(cell, tips, active, fixed, RefineConfig(rounds=check.refine_rounds,
                                                                   max_slide_m=check.refine_max_slide_m),
-                          restarts=restarts, seed=seed, library=library)
+                          restarts=restarts, seed=seed, library=library, projection=check.projection)
         tips, q0 = r.tips, r.q
     return check_grasps(cell, tips, active, restarts=restarts, seed=seed, library=library, closure=closure,
                         q_init=q0, candidates=check.candidates, exposed=check.exposed,
