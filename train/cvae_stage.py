@@ -6,6 +6,7 @@ Outputs in ``OUT``: ``cvae_<mode>.ckpt`` (Lightning checkpoints) and ``metrics.j
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import Counter
 from pathlib import Path
@@ -255,4 +256,5 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
     return {"completion_feasibility": rates, "eval_grasps_per_cell": int(cc["eval_grasps_per_cell"]),
             "eval_max_grasps": int(cc.get("eval_max_grasps", 0)), "eval_s": round(time.perf_counter() - t0, 2),
             "cvae_dir": str(cvae_dir), "dataset_params_hash": ds.params_hash,
-            "generators_dataset_params_hash": trained_on, "completion_check": check}
+            "generators_dataset_params_hash": trained_on,
+            "completion_check": dataclasses.asdict(CompletionCheck.from_dict(check))}  # as applied, defaults too
