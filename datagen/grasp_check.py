@@ -5,7 +5,7 @@ Each proposed fingertip is projected onto the object's surface (``projection``, 
 :mod:`datagen.surface_projection`): by default onto the closest point of the mesh, with that
 triangle's outward normal as the contact normal. A grasp then passes when
 
-1. every contacting fingertip lands on a sample clear of obstacles (a pad cannot press on a face
+1. every contacting fingertip lands on a point clear of obstacles (a pad cannot press on a face
    lying on the table or flush against a wall) and no two contacts are closer than
    ``MIN_CONTACT_SPACING_M``;
 2. the contacting fingers are in wrench closure (paper Section 3, batched simplex);

@@ -42,14 +42,19 @@ def contact_rule(cell: PreparedCell) -> str:
     return getattr(cell, "contact_rule", "distance")
 
 
+def pressable(points_w: np.ndarray, normals_w: np.ndarray, boxes, rule: str) -> np.ndarray:
+    """(N,) True where a pad may press world surface points (N, 3) with outward normals (N, 3)
+    among ``boxes`` under ``rule`` (:data:`datagen.cell.CONTACT_RULES`): the rule
+    :class:`PreparedCell` applies to its samples, for any points (the closure prior's too)."""
+    if rule == "pad":
+        return pad_clear_of_boxes(points_w, normals_w, boxes, CONTACT_CLEARANCE_M)
+    return clear_of_boxes(points_w, boxes, CONTACT_CLEARANCE_M)
+
+
 def clear_at(cell: PreparedCell, points_obj: np.ndarray, normals_obj: np.ndarray) -> np.ndarray:
-    """(N,) True where a pad may press the object-frame surface points (N, 3) with outward
-    normals (N, 3) in the cell's context: the rule :attr:`PreparedCell.clear_of_obstacles` applies
-    to the samples, at any point."""
-    pw, nw = cell.to_world(points_obj), cell.to_world(normals_obj, vec=True)
-    if contact_rule(cell) == "pad":
-        return pad_clear_of_boxes(pw, nw, cell.ctx.boxes, CONTACT_CLEARANCE_M)
-    return clear_of_boxes(pw, cell.ctx.boxes, CONTACT_CLEARANCE_M)
+    """(N,) :func:`pressable` for object-frame points and normals (N, 3) in the cell's context."""
+    return pressable(cell.to_world(points_obj), cell.to_world(normals_obj, vec=True), cell.ctx.boxes,
+                     contact_rule(cell))
 
 
 class CellSurface:
@@ -145,5 +150,5 @@ def projected_contacts(cell: PreparedCell, tips: np.ndarray, active: np.ndarray,
     return c, n, clear
 
 
-__all__ = ["PROJECTIONS", "CellSurface", "cell_surface", "clear_at", "contact_rule", "project", "project_to_mesh",
-           "projected_contacts"]
+__all__ = ["PROJECTIONS", "CellSurface", "cell_surface", "clear_at", "contact_rule", "pressable", "project",
+           "project_to_mesh", "projected_contacts"]

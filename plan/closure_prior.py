@@ -40,7 +40,8 @@ from itertools import combinations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from datagen.cell import CONTACT_CLEARANCE_M, MIN_CONTACT_SPACING_M, clear_of_boxes, pad_clear_of_boxes
+from datagen.cell import MIN_CONTACT_SPACING_M
+from datagen.surface_projection import pressable
 from pregrasp.config_dict import config_from_dict
 from pregrasp.feasibility.wrench_batched import wrench_closure_batched
 from train.completion import complete, contact_mask
@@ -232,12 +233,7 @@ class ClosurePrior:
 
     def _clear(self, T: np.ndarray) -> np.ndarray:
         """(M,) bool: the surface samples a pad may press with the object at pose T (4, 4)."""
-        # the rule PreparedCell.clear_of_obstacles applies; not a helper shared from datagen/cell.py,
-        # whose source is part of the dataset's hash
-        pw = self.pts @ T[:3, :3].T + T[:3, 3]
-        if self.contact_rule == "pad":
-            return pad_clear_of_boxes(pw, self.nrm @ T[:3, :3].T, self.boxes, CONTACT_CLEARANCE_M)
-        return clear_of_boxes(pw, self.boxes, CONTACT_CLEARANCE_M)
+        return pressable(self.pts @ T[:3, :3].T + T[:3, 3], self.nrm @ T[:3, :3].T, self.boxes, self.contact_rule)
 
 
 __all__ = ["ClosurePrior", "ClosurePriorConfig", "closure_checks", "closure_rate", "finger_reach",
