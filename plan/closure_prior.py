@@ -42,6 +42,7 @@ from scipy.spatial import cKDTree
 
 from datagen.cell import MIN_CONTACT_SPACING_M
 from datagen.surface_projection import pressable
+from plan.force_closure_filter import not_in_force_closure
 from pregrasp.config_dict import config_from_dict
 from pregrasp.feasibility.wrench_batched import wrench_closure_batched
 from train.completion import complete, contact_mask
@@ -119,12 +120,15 @@ def _any_three_closure(c: np.ndarray, n: np.ndarray, active: np.ndarray, todo: n
     """(C,) bool: some three of the ``active`` fingers of contacts ``c``/normals ``n`` (C, 5, 3) are in
     wrench closure, tested only on the rows where ``todo`` (C,) holds (False elsewhere)."""
     ok = np.zeros(len(c), bool)
-    for trio in combinations(np.flatnonzero(active).tolist(), 3):
-        rows = np.flatnonzero(todo & ~ok)
-        if len(rows) == 0:
-            break
-        t = list(trio)
-        ok[rows[wrench_closure_batched(c[rows][:, t], n[rows][:, t], wcfg).feasible]] = True
+    trios = list(combinations(np.flatnonzero(active).tolist(), 3))
+    rows0 = np.flatnonzero(todo)
+    excluded = np.zeros((len(c), len(trios)), bool)
+    excluded[rows0] = not_in_force_closure(n[rows0], wcfg.mu, trios)  # the LP would reject these too
+    for j, trio in enumerate(trios):
+        rows = np.flatnonzero(todo & ~ok & ~excluded[:, j])
+        if len(rows):
+            t = list(trio)
+            ok[rows[wrench_closure_batched(c[rows][:, t], n[rows][:, t], wcfg).feasible]] = True
     return ok
 
 
@@ -179,23 +183,30 @@ class ClosurePrior:
         node order (all 10 paths tried ended at the same node), and the MPPI objective was flat.
         The estimate keeps f_theta's ranking where no sample passes, and a state whose samples
         all pass still outranks it five to one."""
-        rate = self._apply(conds, poses, closure_rate, ())
+        rate = self._apply(conds, poses, checks=False)
         return (rate * self.samples + 1.0) / (self.samples + 2.0) if self.laplace else rate
 
     def checks(self, conds: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
         """(B, samples, 3) bool: :func:`closure_checks` of each condition's completions, with the
         arguments of :meth:`__call__`; rows with no finger given are all False."""
-        return self._apply(conds, poses, closure_checks, (self.samples, 3)).astype(bool)
+        return self._apply(conds, poses, checks=True).astype(bool)
 
-    def _apply(self, conds: np.ndarray, poses: np.ndarray | None, fn, shape: tuple) -> np.ndarray:
-        """``fn`` (:func:`closure_rate` or :func:`closure_checks`) per group of rows that share a
-        contact mask and a pose; (B, *shape) zeros where no finger is given."""
+    def _apply(self, conds: np.ndarray, poses: np.ndarray | None, checks: bool) -> np.ndarray:
+        """:func:`closure_rate` (B,) or, with ``checks``, :func:`closure_checks` (B, samples, 3)
+        of conditions (B, 6); zeros where no finger is given.
+
+        Only the projection depends on the pose (which samples are clear); the spacing, reach
+        and closure tests do not. So the completions are projected per distinct pose, and the
+        closure test then runs once per contact mask over all poses together: an MPPI
+        iteration asks for a few hundred conditions at as many distinct poses, and one batched
+        closure call per pose spent most of the planner's time in per-call overhead (measured
+        on the food-container scene: 99 of 208 s of a run, 22,046 closure calls)."""
         conds = np.asarray(conds, float).reshape(-1, 6)
         # a graph's one-finger queries repeat across the other triangle: each distinct one once
         uniq, inv = np.unique(conds, axis=0, return_inverse=True)
         inv = inv.reshape(-1)
         tips, groups = self.completions(uniq)
-        out = np.zeros((len(conds), *shape))
+        out = np.zeros((len(conds), *((self.samples, 3) if checks else ())))
         if poses is None or not self.boxes:  # context-free: one group of rows, the whole surface
             pose_of, clears = np.zeros(len(conds), int), [None]
         else:
@@ -204,12 +215,23 @@ class ClosurePrior:
             pose_of = pose_of.reshape(-1)
             clears = [self._clear(T) for T in upose.reshape(-1, 4, 4)]
         for active, members in groups.items():
+            act = np.array(active)
             of_mask = np.isin(inv, members)
+            parts = []  # per pose: (rows, contacts, normals, spacing ok, reach ok)
             for k, clear in enumerate(clears):
                 rows = np.flatnonzero(of_mask & (pose_of == k))
                 if len(rows):
-                    out[rows] = fn(tips[inv[rows]], np.array(active), self.pts, self.nrm, self.tree,
-                                   self.wcfg, self.reach, clear)
+                    parts.append((rows, *_projected(tips[inv[rows]], act, self.pts, self.nrm, self.tree,
+                                                    self.reach, clear)))
+            if not parts:
+                continue
+            rows, c, n, ok_space, ok_reach = (np.concatenate(x) for x in zip(*parts))
+            if checks:
+                ok_wrench = _any_three_closure(c, n, act, np.ones(len(c), bool), self.wcfg)
+                out[rows] = np.stack([ok_space, ok_reach, ok_wrench], -1).reshape(len(rows), self.samples, 3)
+            else:
+                ok = _any_three_closure(c, n, act, ok_space & ok_reach, self.wcfg)
+                out[rows] = ok.reshape(len(rows), self.samples).mean(1)
         return out
 
     def completions(self, conds: np.ndarray) -> tuple[np.ndarray, dict]:
