@@ -142,8 +142,6 @@ plan:
   completions: 20       # latent samples of the generator (paper: 20)
   completion_check: null   # keys of train.completion_check for the planner's completions only ({refine: true})
   verify_rollouts: 1    # > 1: complete this many of MPPI's cheapest rollouts, keep the best (plan/planner.py best_verified)
-  rollout_workers: 1    # MPPI rollouts simulated in this many worlds at once, one process each (plan/rollout_pool.py);
-                        # 2 gives one plan both cores (the evaluation already runs two plans at once)
   check_restarts: 16
   require_physical: true   # a path counts only if its trajectory passes the physical checks (plan/certification.py)
   graph_clear_placements: true   # in-context node queries with a fingertip inside an obstacle score 0 (plan/contact_graph.py)

@@ -68,8 +68,6 @@ def _bench(args) -> int:
     from pregrasp.params import resolve_params
 
     params = resolve_params(args.params, args.profile)
-    if args.rollout_workers is not None:
-        params["plan"]["rollout_workers"] = int(args.rollout_workers)
     names = args.scenarios or params["plan"]["scenarios"]
     models = None if args.rollouts_only else load_models(params, Path(args.models), Path(args.dataset))
     rows = []
@@ -89,7 +87,7 @@ def _bench(args) -> int:
     res = {"scenes": rows, "median_plan_wall_s": float(np.median(walls)) if walls else None,
            "median_rollout_ratio": float(np.median([r["ratio"] for r in rows])),
            "median_rollout_ratio_vs_sleeping": float(np.median([r["ratio_vs_sleeping"] for r in rows])),
-           "profile": params.get("profile"), "rollout_workers": int(params["plan"].get("rollout_workers", 1))}
+           "profile": params.get("profile")}
     return report("plan", res, args.out)
 
 
@@ -101,8 +99,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dataset", default="data/datagen")
     p.add_argument("--params", default="params.yaml")
     p.add_argument("--profile", default=None)
-    p.add_argument("--rollout-workers", type=int, default=None,
-                   help="worlds simulating MPPI rollouts at once (default: plan.rollout_workers)")
     p.add_argument("--out")
     p.set_defaults(func=_bench)
     from plan.motion_bench import register as register_motion

@@ -32,8 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from plan.rollout import MODE_ACTIVE, Controls, PathSimulator, repair_modes
-from plan.rollout_pool import run_rollouts
 from pregrasp.config_dict import config_from_dict
+from pregrasp.errors import SimulationError
 
 
 @dataclass(frozen=True)
@@ -97,7 +97,17 @@ def rollout_weights(J: np.ndarray, cfg: MppiConfig) -> np.ndarray:
 
 
 EXPLODED_COST = 100.0
-"""Cost of a rollout whose simulation blew up (see :func:`optimize`)."""
+"""Cost of a rollout whose simulation blew up (:class:`~pregrasp.errors.SimulationError`): it
+gets no weight, and one bad sample of the noise no longer ends the whole plan."""
+
+
+def _run(sim: PathSimulator, c: Controls):
+    """The rollout of ``c``, or None when its simulation exploded (the next rollout restores the
+    saved initial state, so nothing carries over)."""
+    try:
+        return sim.run(c)
+    except SimulationError:
+        return None
 
 
 def drag_noise(rng: np.random.Generator, samples: int, stages: int, knots: int, std_m: float) -> np.ndarray:
@@ -110,17 +120,11 @@ def drag_noise(rng: np.random.Generator, samples: int, stages: int, knots: int, 
 
 
 def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, rng: np.random.Generator,
-             keep: int = 1, workers=None):
+             keep: int = 1):
     """MPPI on one path; returns (best controls, best cost, cost history per iteration (I, S),
     elite): ``elite`` lists (cost, controls) of the ``keep`` cheapest rollouts that ran and kept the
     finger-relocation rule, over all iterations, cheapest first (its first entry is the best unless
-    only rule-breaking rollouts were cheaper; none kept the rule: the best alone).
-
-    ``workers``: a :class:`~plan.rollout_pool.RolloutPool` set to this path, which simulates each
-    iteration's rollouts in several worlds at once; None: all in ``sim``. A rollout whose
-    simulation blew up (:class:`~pregrasp.errors.SimulationError`) costs :data:`EXPLODED_COST`:
-    it gets no weight, and one bad sample of the noise no longer ends the whole plan (the next
-    rollout restores the saved initial state, so nothing carries over)."""
+    only rule-breaking rollouts were cheaper; none kept the rule: the best alone)."""
     N = len(sim.pairs)
     T0 = scene.object_pose
     inward = np.stack([[-(T0[:3, :3] @ sim.tri_normals[sim.pairs[i, f]]) for f in (0, 1)] for i in range(N)])
@@ -141,7 +145,7 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
             modes[s_i] = m
             valid.append(ok)
             ctrls.append(Controls(modes=m, bary=_softmax(lg[s_i]), knots=kn[s_i]))
-        rolls = run_rollouts(sim, ctrls) if workers is None else workers.run(sim, ctrls)
+        rolls = [_run(sim, c) for c in ctrls]
         ran = np.array([r is not None for r in rolls])
         J = np.full(S, EXPLODED_COST)
         if ran.any():

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from contextlib import nullcontext
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,7 +25,6 @@ from plan.fingertip_world import FingertipConfig, FingertipWorld
 from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
 from plan.rollout import BLOCKED_OVERLAP_M, MODE_NAMES, PathSimulator
-from plan.rollout_pool import RolloutPool
 from pregrasp.errors import ManifestError, SimulationError
 from pregrasp.feasibility.wrench_config import WrenchConfig
 from pregrasp.geometry.point_cloud import surface_points
@@ -330,27 +328,22 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         return out
 
     verify = int(pc.get("verify_rollouts", 1))
-    workers = int(pc.get("rollout_workers", 1))
-    with RolloutPool(scene, tip_cfg, tri, int(pc["steps_per_stage"]), int(pc.get("settle_steps", 0)),
-                     workers) if workers > 1 and paths else nullcontext() as pool:
-        for k, (score, path) in enumerate(paths):
-            tp = time.perf_counter()
-            pairs = g.nodes[list(path)]
-            ident = {"path": tuple(int(v) for v in path), "nodes": pairs, "path_score": float(score)}
-            sim = path_sim(world, pairs)
-            if pool is not None:
-                pool.set_path(pairs)
-            best, cost, _, elite = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng, keep=verify, workers=pool)
-            t1 = time.perf_counter()
-            t_mppi += t1 - tp
-            out = best_verified(scene, models, params, elite if verify > 1 else [(cost, best)], seed + k,
-                                lambda: path_sim(FingertipWorld(scene, tip_cfg), pairs), ccfg)
-            t_complete += time.perf_counter() - t1
-            out = report(k, PathOutcome(**ident, **out, wall_s=time.perf_counter() - tp))
-            if out.r_suc > 0 and not result.success:
-                result.success, result.r_suc, result.n_path = True, out.r_suc, k + 1
-                if not pc.get("diversity", False):
-                    break
+    for k, (score, path) in enumerate(paths):
+        tp = time.perf_counter()
+        pairs = g.nodes[list(path)]
+        ident = {"path": tuple(int(v) for v in path), "nodes": pairs, "path_score": float(score)}
+        sim = path_sim(world, pairs)
+        best, cost, _, elite = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng, keep=verify)
+        t1 = time.perf_counter()
+        t_mppi += t1 - tp
+        out = best_verified(scene, models, params, elite if verify > 1 else [(cost, best)], seed + k,
+                            lambda: path_sim(FingertipWorld(scene, tip_cfg), pairs), ccfg)
+        t_complete += time.perf_counter() - t1
+        out = report(k, PathOutcome(**ident, **out, wall_s=time.perf_counter() - tp))
+        if out.r_suc > 0 and not result.success:
+            result.success, result.r_suc, result.n_path = True, out.r_suc, k + 1
+            if not pc.get("diversity", False):
+                break
     if not result.success:
         result.n_path = len(result.outcomes)
     chosen = chosen_outcome(result.outcomes)

@@ -672,27 +672,3 @@ def test_the_worker_model_cache_reloads_for_another_completion_check_and_keeps_o
         assert len(loads) == 2 and torch.get_num_threads() == 1  # cached, and one thread all the same
     finally:
         torch.set_num_threads(before)
-
-
-def test_rollout_pool_gives_each_world_s_share_bit_for_bit_as_separate_fresh_worlds(world):
-    """With two worlds, rollout i runs in world i mod 2: the pool's rollouts are exactly those of
-    two freshly built worlds each running its share in order, whichever process simulates them."""
-    from plan.fingertip_world import FingertipConfig, FingertipWorld
-    from plan.rollout_pool import RolloutPool, run_rollouts
-
-    scene, _ = world
-    a, b, tri, _ = _top_face_pairs(scene)
-    pairs = np.array([[a, b], [a, b]])
-    rng = np.random.default_rng(5)
-    ctrls = [Controls(modes=np.array([2, m]), bary=np.full((2, 2, 3), 1 / 3),
-                      knots=0.03 * rng.normal(size=(2, 2, 3, 3))) for m in (0, 1, 2, 2, 1)]
-    with RolloutPool(scene, FingertipConfig(), tri, 40, 0, workers=2) as pool:
-        pool.set_path(pairs)
-        got = pool.run(_sim(scene, FingertipWorld(scene, FingertipConfig()), pairs), ctrls)
-    want = [None] * len(ctrls)
-    for k in (0, 1):
-        want[k::2] = run_rollouts(_sim(scene, FingertipWorld(scene, FingertipConfig()), pairs), ctrls[k::2])
-    for g, w in zip(got, want):
-        assert np.array_equal(g.final_pose, w.final_pose) and g.lost == w.lost
-        assert np.array_equal(g.final_contacts, w.final_contacts) and g.final_speed == w.final_speed
-    assert len({r.final_pose.tobytes() for r in got}) == len(ctrls)  # the controls do differ
