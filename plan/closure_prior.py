@@ -138,9 +138,7 @@ def closure_rate(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.
     fingers, that pass spacing, ``reach`` ((5, 5) metres, :func:`finger_reach`; None: no limit)
     and any-three wrench closure once projected onto the surface samples ``pts``/``nrm`` (M, 3)
     (``tree`` over ``pts``), onto the ``clear`` (M,) ones only when given."""
-    B, S = tips.shape[:2]
-    c, n, ok_space, ok_reach = _projected(tips, active, pts, nrm, tree, reach, clear)
-    return _any_three_closure(c, n, active, ok_space & ok_reach, wcfg).reshape(B, S).mean(1)
+    return _verdicts(tips.shape[1], active, wcfg, False, *_projected(tips, active, pts, nrm, tree, reach, clear))
 
 
 def closure_checks(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.ndarray, tree: cKDTree,
@@ -149,10 +147,17 @@ def closure_checks(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: n
     wrench test also on completions that fail the other two), with :func:`closure_rate`'s
     arguments; a completion passes the prior when all three hold. For diagnosis: which test
     rejects a generator's completions (:mod:`plan.prior_map`)."""
-    B, S = tips.shape[:2]
-    c, n, ok_space, ok_reach = _projected(tips, active, pts, nrm, tree, reach, clear)
-    ok_wrench = _any_three_closure(c, n, active, np.ones(len(c), bool), wcfg)
-    return np.stack([ok_space, ok_reach, ok_wrench], -1).reshape(B, S, 3)
+    return _verdicts(tips.shape[1], active, wcfg, True, *_projected(tips, active, pts, nrm, tree, reach, clear))
+
+
+def _verdicts(S: int, active: np.ndarray, wcfg, checks: bool, c: np.ndarray, n: np.ndarray, ok_space: np.ndarray,
+              ok_reach: np.ndarray) -> np.ndarray:
+    """:func:`closure_rate` (B,) or, with ``checks``, :func:`closure_checks` (B, S, 3) of B S
+    projected completions (:func:`_projected`'s output, S per condition)."""
+    if checks:
+        ok_wrench = _any_three_closure(c, n, active, np.ones(len(c), bool), wcfg)
+        return np.stack([ok_space, ok_reach, ok_wrench], -1).reshape(-1, S, 3)
+    return _any_three_closure(c, n, active, ok_space & ok_reach, wcfg).reshape(-1, S).mean(1)
 
 
 class ClosurePrior:
@@ -200,7 +205,7 @@ class ClosurePrior:
         closure test then runs once per contact mask over all poses together: an MPPI
         iteration asks for a few hundred conditions at as many distinct poses, and one batched
         closure call per pose spent most of the planner's time in per-call overhead (measured
-        on the food-container scene: 99 of 208 s of a run, 22,046 closure calls)."""
+        on the food-container scene under the profiler: 99 of 208 s of a run, 22,046 closure calls)."""
         conds = np.asarray(conds, float).reshape(-1, 6)
         # a graph's one-finger queries repeat across the other triangle: each distinct one once
         uniq, inv = np.unique(conds, axis=0, return_inverse=True)
@@ -225,13 +230,8 @@ class ClosurePrior:
                                                     self.reach, clear)))
             if not parts:
                 continue
-            rows, c, n, ok_space, ok_reach = (np.concatenate(x) for x in zip(*parts))
-            if checks:
-                ok_wrench = _any_three_closure(c, n, act, np.ones(len(c), bool), self.wcfg)
-                out[rows] = np.stack([ok_space, ok_reach, ok_wrench], -1).reshape(len(rows), self.samples, 3)
-            else:
-                ok = _any_three_closure(c, n, act, ok_space & ok_reach, self.wcfg)
-                out[rows] = ok.reshape(len(rows), self.samples).mean(1)
+            rows, *projected = (np.concatenate(x) for x in zip(*parts))
+            out[rows] = _verdicts(self.samples, act, self.wcfg, checks, *projected)
         return out
 
     def completions(self, conds: np.ndarray) -> tuple[np.ndarray, dict]:
