@@ -108,6 +108,28 @@ def test_prior_in_context_projects_onto_the_exposed_surface_only():
     np.testing.assert_allclose(inside(conds, at_wall), [1.0, 1.0])
 
 
+def test_prior_over_many_poses_at_once_equals_one_call_per_row():
+    """The closure test runs once over all poses of a call; each row's value is still the one a
+    call with that row alone gives (rate and checks), for mixed modes and poses on both sides."""
+    from datagen.contexts import _box
+
+    pts, nrm = _box_samples()
+    wall = _box([-HALF[0] - 0.01, 0.0, 0.0], [0.01, 0.5, 0.5])
+    gens = {"both": _FakeGenerator("both", PINCH), "thumb": _FakeGenerator("thumb", ONE_FACE),
+            "index": _FakeGenerator("index", INDEX_PINCH)}
+    prior = ClosurePrior(gens, np.zeros((16, 3)), pts, nrm, WrenchConfig(), samples=2, boxes=[wall])
+    tok = [INVALID_TOKEN] * 3
+    conds = np.array([PINCH[0] + PINCH[1], PINCH[0] + tok, tok + PINCH[1]] * 4)
+    poses = np.stack([np.eye(4)] * len(conds))
+    poses[:, 0, 3] = np.repeat([0.0, 0.003, 0.2, 0.5], 3)  # flush with the wall, nearly, and away
+    rates, checks = prior(conds, poses), prior.checks(conds, poses)
+    alone = [prior(conds[i:i + 1], poses[i]) for i in range(len(conds))]
+    np.testing.assert_array_equal(rates, np.concatenate(alone))
+    np.testing.assert_array_equal(checks, np.concatenate([prior.checks(conds[i:i + 1], poses[i])
+                                                          for i in range(len(conds))]))
+    assert len(set(rates.tolist())) > 1  # the poses and modes do change the verdicts
+
+
 def test_reach_fails_completions_spread_wider_than_the_dataset():
     from scipy.spatial import cKDTree
 
