@@ -249,12 +249,12 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
     check = dict(params["train"].get("completion_check") or {})
     if check_override:
         check.update(check_override)
-        CompletionCheck.from_dict(check)  # an unknown key fails here, naming the field
         params = {**params, "train": {**params["train"], "completion_check": check}}
+    applied = CompletionCheck.from_dict(check)  # an unknown key fails here, naming the field, before the long run
     t0 = time.perf_counter()
     rates = completion_rates(models, ds, split, params, cc, int(tc["seed"]), manifests_root, tuple(splits))
     return {"completion_feasibility": rates, "eval_grasps_per_cell": int(cc["eval_grasps_per_cell"]),
             "eval_max_grasps": int(cc.get("eval_max_grasps", 0)), "eval_s": round(time.perf_counter() - t0, 2),
             "cvae_dir": str(cvae_dir), "dataset_params_hash": ds.params_hash,
             "generators_dataset_params_hash": trained_on,
-            "completion_check": dataclasses.asdict(CompletionCheck.from_dict(check))}  # as applied, defaults too
+            "completion_check": dataclasses.asdict(applied)}  # as applied, defaults too
