@@ -80,31 +80,43 @@ def finger_reach(contacts: np.ndarray, margin: float) -> np.ndarray:
     return widest * (1.0 + float(margin))
 
 
+_TREES_KEPT = 64
+"""Trees over clear samples a :class:`ClosurePrior` keeps (see :func:`nearest_sample`)."""
+
+
 def nearest_sample(tree: cKDTree, pts: np.ndarray, query: np.ndarray, clear: np.ndarray | None = None,
-                   k: int = 16) -> np.ndarray:
+                   trees: dict | None = None) -> np.ndarray:
     """(Q,) index of the nearest surface sample (``tree`` over ``pts`` (M, 3)) to each point of
     ``query`` (Q, 3); with ``clear`` (M,) bool the nearest clear one (all samples when none is
-    clear, as the check does). Exact: among the ``k`` nearest samples the first clear one is the
-    nearest clear one; only points with none clear among them search the clear samples alone."""
+    clear, as the check does), from a tree over the clear samples alone.
+
+    ``trees``: a dict the trees over clear samples are kept in, keyed by the mask. An MPPI
+    iteration asks about some 20 points at each of a few hundred poses, and a tree built anew
+    for each pose took 2 ms of a call (the 16 nearest of all samples first, the tree only for
+    points with none clear among them, still built one for nearly every pose: completions inside
+    the table); one path's MPPI run on the food container gave 19 distinct masks in 588 calls."""
     if clear is None or clear.all() or not clear.any():
         return tree.query(query)[1]
-    _, j = tree.query(query, k=min(int(k), len(pts)))
-    j = j.reshape(len(query), -1)
-    ok = clear[j]
-    idx = j[np.arange(len(j)), ok.argmax(1)]
-    far = ~ok.any(1)
-    if far.any():
+    key = np.packbits(clear).tobytes()
+    hit = None if trees is None else trees.get(key)
+    if hit is None:
         sub = np.flatnonzero(clear)
-        idx[far] = sub[cKDTree(pts[sub]).query(query[far])[1]]
-    return idx
+        hit = (sub, cKDTree(pts[sub]))
+        if trees is not None:
+            if len(trees) >= _TREES_KEPT:
+                trees.pop(next(iter(trees)))  # the oldest
+            trees[key] = hit
+    sub, t = hit
+    return sub[t.query(query)[1]]
 
 
 def _projected(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.ndarray, tree: cKDTree,
-               reach: np.ndarray | None, clear: np.ndarray | None):
+               reach: np.ndarray | None, clear: np.ndarray | None, trees: dict | None = None):
     """(contacts (C, 5, 3), normals (C, 5, 3), spacing ok (C,), reach ok (C,)) for completions
-    ``tips`` (B, S, 5, 3) flattened to C = B S, projected as :func:`closure_rate` does."""
+    ``tips`` (B, S, 5, 3) flattened to C = B S, projected as :func:`closure_rate` does
+    (``trees``: see :func:`nearest_sample`)."""
     flat = tips.reshape(-1, 5, 3)
-    idx = nearest_sample(tree, pts, flat.reshape(-1, 3), clear).reshape(-1, 5)
+    idx = nearest_sample(tree, pts, flat.reshape(-1, 3), clear, trees=trees).reshape(-1, 5)
     c, n = pts[idx], nrm[idx]
     a = np.flatnonzero(active)
     ca = c[:, a]
@@ -172,6 +184,7 @@ class ClosurePrior:
         self.laplace = bool(laplace)
         self.pts, self.nrm = np.asarray(points, float), np.asarray(normals, float)
         self.tree = cKDTree(self.pts)
+        self._clear_trees: dict = {}  # see nearest_sample
         self.samples, self.seed = int(samples), int(seed)
         self.boxes, self.contact_rule = list(boxes), contact_rule
         self.reach = reach
@@ -227,7 +240,7 @@ class ClosurePrior:
                 rows = np.flatnonzero(of_mask & (pose_of == k))
                 if len(rows):
                     parts.append((rows, *_projected(tips[inv[rows]], act, self.pts, self.nrm, self.tree,
-                                                    self.reach, clear)))
+                                                    self.reach, clear, self._clear_trees)))
             if not parts:
                 continue
             rows, *projected = (np.concatenate(x) for x in zip(*parts))

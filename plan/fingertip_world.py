@@ -72,6 +72,7 @@ class FingertipWorld:
             for b in self.bodies:
                 b.set_max_linear_velocity(float(tip.max_speed_m_s))
         self.dt = cfg.timestep_s
+        self._physx_step = self.sim.scene.physx_system.step  # what sapien.Scene.step calls, one lookup less per step
         # the collision parts as half-spaces (rows n, d with n.x + d <= 0 inside; object frame)
         self._planes = [ConvexHull(np.asarray(v, float)).equations for v, _ in scene.obj.parts]
         self.initial = self.sim.pack(canonical=True)
@@ -123,19 +124,25 @@ class FingertipWorld:
         """One physics step with the PD-like push of the active fingertips towards ``targets``
         (2, 3) world; returns the applied forces (2, 3) N.
 
-        Written with scalar arithmetic: with two bodies, numpy's per-call overhead on 3-vectors
-        costs more than the PhysX step itself (measured: a bare step takes about 5 us)."""
+        Written with scalar arithmetic on Python floats: with two bodies, numpy's per-call
+        overhead on 3-vectors costs more than the PhysX step itself (a bare step takes about
+        10 us), and arithmetic on numpy scalars costs about ten times that of floats (measured:
+        8.5 us against under 1 us per finger). The values are those of the numpy expression
+        ``-k (p - target) - c v`` with p and v the float32 arrays PhysX returns: the damping
+        product is formed in float32 (as numpy forms a float times a float32), the rest in
+        float64, so the forces are bit-identical to the array form."""
         t = self.tip
         k, c, cap = t.k_N_per_m, t.damping_N_s_per_m, t.force_cap_N
         forces = np.zeros((2, 3))
+        tl = targets.tolist()
         for i in (0, 1):
             if not active[i]:
                 continue
             b = self.bodies[i]
-            px, py, pz = b.entity_pose.p
-            vx, vy, vz = b.linear_velocity
-            tx, ty, tz = targets[i]
-            fx, fy, fz = -k * (px - tx) - c * vx, -k * (py - ty) - c * vy, -k * (pz - tz) - c * vz
+            px, py, pz = b.entity_pose.p.tolist()
+            cvx, cvy, cvz = (c * b.linear_velocity).tolist()
+            tx, ty, tz = tl[i]
+            fx, fy, fz = -k * (px - tx) - cvx, -k * (py - ty) - cvy, -k * (pz - tz) - cvz
             n = (fx * fx + fy * fy + fz * fz) ** 0.5
             if n > cap:
                 s = cap / n
@@ -143,7 +150,7 @@ class FingertipWorld:
             f = np.array([fx, fy, fz], np.float32)
             b.add_force_torque(f, _ZERO3)
             forces[i] = f
-        self.sim.scene.step()
+        self._physx_step()
         self.sim.steps_taken += 1
         if self.sim.steps_taken % self.sim.cfg.guard_interval_steps == 0:
             self.sim.check_state()

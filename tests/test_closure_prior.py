@@ -146,19 +146,26 @@ def test_reach_fails_completions_spread_wider_than_the_dataset():
     np.testing.assert_allclose(closure_rate(tips, np.ones(5, bool), pts, nrm, cKDTree(pts), wcfg, narrow), [0.0])
 
 
-def test_nearest_sample_among_the_clear_ones_is_exact():
+def test_nearest_sample_among_the_clear_ones_is_exact(monkeypatch):
     from scipy.spatial import cKDTree
 
+    import plan.closure_prior
     from plan.closure_prior import nearest_sample
+
+    monkeypatch.setattr(plan.closure_prior, "_TREES_KEPT", 2)
 
     g = np.random.default_rng(0)
     pts = g.normal(size=(500, 3))
     q = g.normal(size=(200, 3)) * 1.5
     tree = cKDTree(pts)
-    for clear in (pts[:, 0] > 0.8, pts[:, 2] < 0.0, np.zeros(500, bool)):  # a few clear, half, none
+    trees: dict = {}
+    for clear in (pts[:, 0] > 0.8, pts[:, 0] > 2.2, pts[:, 2] < 0.0, np.zeros(500, bool)):  # some, very few, half, none
         sub = np.flatnonzero(clear) if clear.any() else np.arange(500)
-        want = sub[cKDTree(pts[sub]).query(q)[1]]
-        np.testing.assert_array_equal(nearest_sample(tree, pts, q, clear, k=8), want)
+        want = sub[((q[:, None] - pts[sub][None]) ** 2).sum(-1).argmin(1)]  # by brute force
+        np.testing.assert_array_equal(nearest_sample(tree, pts, q, clear), want)
+        for _ in range(2):  # the tree kept for a mask answers for that mask only, also the second time
+            np.testing.assert_array_equal(nearest_sample(tree, pts, q, clear, trees=trees), want)
+        assert len(trees) <= 2
 
 
 def _checks(tips, reach=None):

@@ -476,6 +476,32 @@ def test_fingertip_speed_cap_holds_a_tip_pushed_at_a_far_target(world):
     assert speeds[0.3] <= 0.3 + 1e-3
 
 
+def test_fingertip_push_is_the_pd_law_of_the_state_before_the_step(world):
+    """The scalar force code gives what ``-k (p - target) - c v``, capped, gives on the float32
+    arrays PhysX returns, bit for bit; an inactive finger gets no force."""
+    from plan.fingertip_world import FingertipConfig, FingertipWorld
+
+    scene, _ = world
+    cfg = FingertipConfig()
+    w = FingertipWorld(scene, cfg)
+    g = np.random.default_rng(3)
+    for i in (0, 1):
+        w.place(i, np.array([0.3 * i, 0.5, 1.0]), np.array([0.0, 0.0, 1.0]))  # in free space above the scene
+    capped = 0
+    for _ in range(40):
+        targets = np.array(w.tip_positions()) + g.normal(scale=0.2, size=(2, 3))
+        active = g.random(2) < 0.8
+        p = np.stack([b.entity_pose.p for b in w.bodies])
+        v = np.stack([b.linear_velocity for b in w.bodies])
+        want = -cfg.k_N_per_m * (p - targets) - cfg.damping_N_s_per_m * v
+        norm = np.sqrt((want * want).sum(1, keepdims=True))
+        capped += int((norm > cfg.force_cap_N).sum())
+        want = np.where(norm > cfg.force_cap_N, want * (cfg.force_cap_N / norm), want).astype(np.float32)
+        want[~active] = 0.0
+        np.testing.assert_array_equal(w.step(targets, active), want.astype(np.float64))
+    assert capped > 0  # both branches ran
+
+
 def test_a_finger_whose_placement_lies_inside_an_obstacle_stays_detached(world):
     """The container stands on the table: a fingertip on its bottom face would be inside the
     table, so the stage runs without it and counts as lost; a side face is fine."""

@@ -18,6 +18,7 @@ Usage::
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -255,12 +256,14 @@ class SimScene:
                 self._check_body(f"{h.name} link '{link.name}'", link)
 
     def _check_body(self, what: str, body) -> None:
+        # on Python floats: called every few steps of every rollout, where numpy's per-call
+        # overhead on 3-vectors cost more than the physics step (about 25 us against 4 per body)
         pose = body.entity_pose
-        if not (np.isfinite(pose.p).all() and np.isfinite(pose.q).all()):
+        if not all(map(math.isfinite, pose.p.tolist() + pose.q.tolist())):
             self._fail(f"{what} has a non-finite pose")
-        v = np.linalg.norm(body.linear_velocity)
-        w = np.linalg.norm(body.angular_velocity)
-        if not (np.isfinite(v) and np.isfinite(w)):
+        v = math.hypot(*body.linear_velocity.tolist())
+        w = math.hypot(*body.angular_velocity.tolist())
+        if not (math.isfinite(v) and math.isfinite(w)):
             self._fail(f"{what} has a non-finite velocity")
         if v > self.cfg.max_linear_speed_m_s:
             self._fail(f"{what} moves at {v:.3g} m/s > max_linear_speed_m_s {self.cfg.max_linear_speed_m_s:g}")
