@@ -76,6 +76,33 @@ def test_encoder_is_invariant_to_point_order():
     assert not torch.allclose(a, c, atol=1e-4)
 
 
+def test_encoder_groups_copies_of_a_cloud_once_and_encodes_each_on_its_own(monkeypatch):
+    """Clouds that share their points (not their distance channel) are sampled and grouped once:
+    the encodings are bit-identical to grouping every cloud itself, and each still follows its
+    own channel."""
+    import train.pointnet2 as pn
+
+    torch.manual_seed(0)
+    enc = PointNet2Encoder(SMALL, in_feat=1)
+    base = [_cloud(seed=s) for s in range(3)]
+    g = torch.Generator().manual_seed(2)
+    clouds = []
+    for k in (0, 1, 0, 2, 0, 1):  # three point sets, six clouds, each with its own distances
+        c = base[k].clone()
+        c[:, 3] = torch.rand(len(c), generator=g)
+        clouds.append(c)
+    clouds = torch.stack(clouds)
+    rep, inv = pn.distinct_rows(clouds[..., :3])
+    assert len(rep) == 3 and torch.equal(clouds[rep[inv], :, :3], clouds[..., :3])
+    assert pn.distinct_rows(clouds[[0, 1, 3], :, :3]) is None  # all distinct
+    with torch.no_grad():
+        shared = enc(clouds)
+        monkeypatch.setattr(pn, "distinct_rows", lambda xyz: None)
+        alone = enc(clouds)
+    assert torch.equal(shared, alone)
+    assert not torch.allclose(shared[0], shared[2], atol=1e-4)  # same points, other distances
+
+
 def test_cvae_shapes_and_invalid_token():
     from train.cvae import INVALID_TOKEN, CvaeConfig, GraspCVAE, condition, encode_condition
 

@@ -69,10 +69,17 @@ class SetAbstraction(nn.Module):
         self.centres, self.radius, self.neighbours, self.use_xyz = centres, radius, neighbours, use_xyz
         self.mlp = mlp([in_feat + (3 if use_xyz else 0), *sizes])
 
-    def group(self, xyz: torch.Tensor, feat: torch.Tensor | None):
-        """(new_xyz (B, M, 3), grouped input (B, M, k, D)) for clouds xyz (B, N, 3), feat (B, N, C)."""
-        new_xyz = gather(xyz, farthest_point_sample(xyz, self.centres))
-        idx = ball_query(xyz, new_xyz, self.radius, self.neighbours)
+    def group(self, xyz: torch.Tensor, feat: torch.Tensor | None, shared: tuple | None = None):
+        """(new_xyz (B, M, 3), grouped input (B, M, k, D)) for clouds xyz (B, N, 3), feat (B, N, C).
+
+        ``shared``: (rep (U,), inv (B,)) from :func:`distinct_rows`: sampling and grouping depend
+        on xyz alone, so they run on the distinct clouds ``xyz[rep]`` only and are handed to
+        every cloud ``b`` from ``inv[b]``."""
+        src = xyz if shared is None else xyz[shared[0]]
+        new_xyz = gather(src, farthest_point_sample(src, self.centres))
+        idx = ball_query(src, new_xyz, self.radius, self.neighbours)
+        if shared is not None:
+            new_xyz, idx = new_xyz[shared[1]], idx[shared[1]]
         parts = []
         if self.use_xyz:
             parts.append((gather(xyz, idx) - new_xyz[:, :, None]) / self.radius)
@@ -80,9 +87,28 @@ class SetAbstraction(nn.Module):
             parts.append(gather(feat, idx))
         return new_xyz, torch.cat(parts, -1)
 
-    def forward(self, xyz: torch.Tensor, feat: torch.Tensor | None):
-        new_xyz, grouped = self.group(xyz, feat)
+    def forward(self, xyz: torch.Tensor, feat: torch.Tensor | None, shared: tuple | None = None):
+        new_xyz, grouped = self.group(xyz, feat, shared)
         return new_xyz, self.mlp(grouped).max(dim=2).values
+
+
+def distinct_rows(xyz: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """(rep (U,), inv (B,)): for clouds xyz (B, N, 3), the first of each distinct cloud and which
+    distinct cloud each one is (``xyz[rep[inv]]`` equals ``xyz``); None when all are distinct.
+
+    The planner's clouds of one MPPI iteration come from a hundred-odd object poses but share
+    their points wherever the same points are occluded (the score's distance channel differs,
+    xyz does not): 3-8 distinct point sets among 120-128 clouds on the food container, 12-13
+    among 129 on the keyboard. Farthest-point sampling and the ball query were then half of the
+    encoder's time, computed again for every copy."""
+    if len(xyz) < 2:
+        return None
+    _, inv = torch.unique(xyz.reshape(len(xyz), -1), dim=0, return_inverse=True)
+    U = int(inv.max()) + 1
+    if U == len(xyz):
+        return None
+    rep = torch.full((U,), len(xyz), dtype=torch.long).scatter_reduce_(0, inv, torch.arange(len(xyz)), "amin")
+    return rep, inv
 
 
 class PointNet2Encoder(nn.Module):
@@ -108,7 +134,8 @@ class PointNet2Encoder(nn.Module):
     def forward(self, cloud: torch.Tensor) -> torch.Tensor:
         xyz = cloud[..., :3] - self.centre(cloud)[:, None]
         feat = cloud[..., 3:3 + self.in_feat] if self.in_feat else None
-        xyz1, f1 = self.sa1(xyz, feat)
-        xyz2, f2 = self.sa2(xyz1, f1)
+        shared = distinct_rows(xyz)  # the second level's centres are the first's: copies stay copies
+        xyz1, f1 = self.sa1(xyz, feat, shared)
+        xyz2, f2 = self.sa2(xyz1, f1, shared)
         g = torch.cat([xyz2, f2], -1) if self.use_xyz else f2
         return self.glob(g).max(dim=1).values
