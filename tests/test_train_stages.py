@@ -108,7 +108,7 @@ def _pipeline(p, root):
     return d, c, s
 
 
-def test_add_an_object_and_retrain(tmp_path, hand):
+def test_add_an_object_and_retrain(tmp_path, hand, monkeypatch):
     """The retrain story: a new object's cells are computed, the others resumed untouched, models
     retrain; and a seeded rerun of the training gives the same metrics."""
     from train.checkpoint import load_model
@@ -203,6 +203,16 @@ def test_add_an_object_and_retrain(tmp_path, hand):
     p4["train"]["labels"]["state_grasps"] = "nearby"
     with pytest.raises(StageError, match="train.labels.state_grasps"):
         run_score_labels(p4, tmp_path / "datagen", tmp_path / "cvae", tmp_path / "labels")
+    # other code that decides a label (an edited check): every shard is made again
+    import train.score_labels
+
+    p4["train"]["labels"]["state_grasps"] = "certified"
+    assert m4["code_version"] == train.score_labels.code_version()
+    monkeypatch.setattr(train.score_labels, "code_version", lambda: "edited")
+    m5 = run_score_labels(p4, tmp_path / "datagen", tmp_path / "cvae", tmp_path / "labels")
+    t = json.loads((tmp_path / "labels" / "timings.json").read_text())
+    assert (t["cells_computed"], t["cells_resumed"]) == (6, 0)
+    assert m5["code_version"] == "edited" and m5["params_hash"] != m4["params_hash"]
 
 
 def test_exposed_projection_skips_occluded_faces(cell_and_batch):

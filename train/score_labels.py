@@ -13,7 +13,8 @@ instead from where a trained score function is most confident, to correct its fa
 Output ``OUT/shards/<cell_key>.npz`` (+ ``.json`` record) per cell and ``OUT/labels.json``.
 Resume: a shard whose record has the stage's hash and the cell's seed is kept. A label shard
 depends on the generators' *parameters* (their recorded hash), not on their weights, so adding
-an object to the dataset (which retrains the generators) labels only the new object's cells.
+an object to the dataset (which retrains the generators) labels only the new object's cells; and
+on the source that decides a label (:data:`LABEL_SOURCES`), so an edit of the check relabels.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from pregrasp.errors import StageError
 from pregrasp.executor import Failure, make_executor
 from pregrasp.geometry.environment_distance import box_arrays
 from pregrasp.io.atomic_write import atomic_path, write_json
-from pregrasp.io.content_hash import file_sha256
+from pregrasp.io.content_hash import file_sha256, source_hash
 from train.cvae import INVALID_TOKEN, MODES
 from train.train_params import stage_hash, train_section
 
@@ -236,11 +237,31 @@ def _current(out: Path, c: LabelCell, phash: str) -> dict | None:
     return rec
 
 
-def labels_hash(params: dict, cvae_hash: str, score_hash: str | None = None) -> str:
-    """The stage's hash; a mining round also hashes ``train.mining`` and the mined score function."""
+LABEL_SOURCES = ("train/score_labels.py", "train/label_mining.py", "train/completion.py", "train/cascade.py",
+                 "train/lit_cvae.py", "train/cvae.py", "train/contact_frame.py", "train/principal_frame.py",
+                 "train/pointnet2.py", "train/point_ops.py", "train/clouds.py", "train/object_clouds.py",
+                 "datagen/cell.py", "datagen/grasp_check.py", "datagen/grasp_refine.py", "datagen/grasp_library.py",
+                 "datagen/surface_projection.py", "datagen/contexts.py", "datagen/state_contexts.py",
+                 "pregrasp/feasibility/*.py", "pregrasp/hand/*.py")
+"""The source that decides what a label is (the conditions drawn, the completions, the check),
+relative to the repository root: a shard made by other code is recomputed, not resumed (the
+stage is resumable and DVC keeps its output, so after an edit of the check DVC reruns it and,
+without this, every shard made before the edit would have been kept)."""
+
+
+def code_version() -> str:
+    """Hash of :data:`LABEL_SOURCES`."""
+    return source_hash(Path(__file__).resolve().parents[1], LABEL_SOURCES)
+
+
+def labels_hash(params: dict, cvae_hash: str, score_hash: str | None = None, code: str | None = None) -> str:
+    """The stage's hash, of the parameters, the generators' hash and the code version (``code``;
+    None: :func:`code_version`); a mining round also hashes ``train.mining`` and the mined score
+    function."""
+    up = f"{cvae_hash}/code:{code_version() if code is None else code}"
     if score_hash is None:
-        return stage_hash(params, "labels", upstream=cvae_hash)
-    return stage_hash(params, "labels", "mining", upstream=f"{cvae_hash}/mined:{score_hash}")
+        return stage_hash(params, "labels", upstream=up)
+    return stage_hash(params, "labels", "mining", upstream=f"{up}/mined:{score_hash}")
 
 
 STATE_ONLY = ("state_grasps", "state_seeds", "state_per_cell")
@@ -279,13 +300,14 @@ def run_score_labels(params: dict, dataset_dir: Path, cvae_dir: Path, out: Path,
         if not sm.is_file():
             raise StageError("score metrics missing (run the train_score stage first)", path=sm)
         score_hash = read_json_record(sm, {"params_hash": str}, format_version=None)["params_hash"]
-    phash = labels_hash(params, cvae_hash, score_hash)
+    code = code_version()
+    phash = labels_hash(params, cvae_hash, score_hash, code)
     # adding a state computes the new state's cells only and resumes the rest (_shard_params)
     lc = params["train"]["labels"]
     if lc.get("state_grasps", "dataset") not in STATE_GRASPS:
         raise StageError(f"expected one of {', '.join(STATE_GRASPS)}, got {lc.get('state_grasps')!r}",
                          path=params_path, field="train.labels.state_grasps")
-    shash = {s: labels_hash(_shard_params(params, s), cvae_hash, score_hash) for s in (False, True)}
+    shash = {s: labels_hash(_shard_params(params, s), cvae_hash, score_hash, code) for s in (False, True)}
     out = Path(out)
     (out / SHARDS).mkdir(parents=True, exist_ok=True)
     cells = plan_label_cells(ds_m, params)
@@ -306,7 +328,8 @@ def run_score_labels(params: dict, dataset_dir: Path, cvae_dir: Path, out: Path,
     rows = [have[c.key] for c in cells if c.key in have]
     wall = time.perf_counter() - t0
     n_new = sum(have[c.key]["n_labels"] for c in todo if c.key in have)
-    manifest = {"params_hash": phash, "cvae_params_hash": cvae_hash, "mined_score_params_hash": score_hash,
+    manifest = {"params_hash": phash, "code_version": code, "cvae_params_hash": cvae_hash,
+                "mined_score_params_hash": score_hash,
                 "cells": rows,
                 "failed": dict(sorted(failed.items())),
                 "totals": {"cells": len(rows), "labels": sum(r["n_labels"] for r in rows),
