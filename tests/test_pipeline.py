@@ -130,3 +130,18 @@ def test_dvc_pipeline_declares_assets_stage():
     assert st["cmd"].startswith("pregrasp assets prepare")
     assert "profile" in st["params"]
     assert (ROOT / ".dvc").is_dir()
+
+
+def test_dvc_reruns_the_labels_on_every_source_their_hash_covers():
+    """The labels stage keeps its output (resumable): DVC must rerun it on an edit of any file whose
+    source is in the shards' hash, and each such file must exist."""
+    from train.score_labels import LABEL_SOURCES, code_version
+
+    deps = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]["score_labels"]["deps"]
+    for pat in LABEL_SOURCES:
+        files = sorted(ROOT.glob(pat))
+        assert files, pat
+        for f in files:
+            rel = f.relative_to(ROOT).as_posix()
+            assert any(rel == d or rel.startswith(d.rstrip("/") + "/") for d in deps), rel
+    assert len(code_version()) == 16
