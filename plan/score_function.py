@@ -58,8 +58,7 @@ class ScoreFunction:
         out = []
         for i in range(0, len(c), chunk):
             cc = c[i:i + chunk]
-            f = feat.expand(len(cc), -1) if feat.dim() == 1 else feat[i:i + chunk]
-            out.append(self.model.net.score(f, cc))
+            out.append(self.model.net.score(feat if feat.dim() == 1 else feat[i:i + chunk], cc))
         res = torch.cat(out).double().numpy() if out else np.zeros(0)
         if self.reach_m is not None and len(res):
             cn = np.asarray(conds, float)

@@ -62,6 +62,25 @@ def test_score_with_local_features_is_invariant_to_point_order_and_keeps_one_enc
     assert ((s > 0) & (s < 1)).all()
 
 
+def test_one_cloud_many_conditions_groups_each_fingertip_once_and_scores_as_row_by_row():
+    """The graph's call (one encoding, conditions repeating fingertips across modes and pairs):
+    the same scores as the encoding repeated per row, within float rounding."""
+    net = _net()
+    cloud = _cloud()
+    g = np.random.default_rng(5)
+    spots = g.normal(scale=0.04, size=(6, 3))
+    tok = [INVALID_TOKEN] * 3
+    rows = [[*spots[i], *spots[j]] for i in range(6) for j in range(6) if i != j]
+    rows += [[*spots[i], *tok] for i in range(6)] + [[*tok, *spots[i]] for i in range(6)]
+    cond = torch.tensor(rows, dtype=torch.float32)
+    with torch.no_grad():
+        feat = net.features(cloud[None])[0]
+        one = net.score(feat, cond)
+        each = net.score(feat.expand(len(cond), -1), cond)
+    torch.testing.assert_close(one, each, atol=1e-6, rtol=0)
+    assert one.std() > 1e-4  # the conditions do score differently
+
+
 def test_no_sdf_with_local_features_stays_blind_to_the_distance_channel():
     net = _net("no_sdf")
     cloud = _cloud()[None]

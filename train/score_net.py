@@ -73,18 +73,31 @@ class ContactLocal(nn.Module):
         self.mlp = mlp([in_feat + (3 if use_xyz else 0), *cfg.mlp])
         self.out_dim = 2 * cfg.mlp[-1] + 4
 
-    def forward(self, clouds: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+    def tip_features(self, clouds: torch.Tensor, tips: torch.Tensor) -> torch.Tensor:
+        """(B, T, C): the pooled MLP over the points of clouds (B, N, 4) near each of tips (B, T, 3)."""
+        xyz = clouds[..., :3]
+        idx = ball_query(xyz, tips, self.cfg.radius_m, self.cfg.neighbours)  # (B, T, k)
+        parts = []
+        if self.use_xyz:
+            parts.append((gather(xyz, idx) - tips[:, :, None]) / self.cfg.radius_m)
+        if self.in_feat:
+            parts.append(gather(clouds[..., 3:3 + self.in_feat], idx))
+        return self.mlp(torch.cat(parts, -1)).max(dim=2).values
+
+    def forward(self, clouds: torch.Tensor, cond: torch.Tensor, one_cloud: bool = False) -> torch.Tensor:
+        """``one_cloud``: every row's cloud is the same (clouds (1, N, 4)); each distinct fingertip
+        position is then grouped once. The contact graph asks 15 queries of every pair of some 40
+        triangles, five placements per triangle: some 26,000 conditions, 200-odd distinct fingertips
+        (measured on the food container: this module took 5.0 of the graph's 13.0 s)."""
         tips = cond.reshape(-1, 2, 3)
         present = given(cond)[..., 0]  # (B, 2)
         safe = torch.where(present[..., None], tips, torch.zeros_like(tips))
-        xyz = clouds[..., :3]
-        idx = ball_query(xyz, safe, self.cfg.radius_m, self.cfg.neighbours)  # (B, 2, k)
-        parts = []
-        if self.use_xyz:
-            parts.append((gather(xyz, idx) - safe[:, :, None]) / self.cfg.radius_m)
-        if self.in_feat:
-            parts.append(gather(clouds[..., 3:3 + self.in_feat], idx))
-        f = self.mlp(torch.cat(parts, -1)).max(dim=2).values * present[..., None]  # (B, 2, C)
+        if one_cloud:
+            u, inv = torch.unique(safe.reshape(-1, 3), dim=0, return_inverse=True)
+            f = self.tip_features(clouds.expand(len(u), -1, -1), u[:, None])[:, 0][inv].reshape(len(safe), 2, -1)
+        else:
+            f = self.tip_features(clouds, safe)
+        f = f * present[..., None]  # (B, 2, C)
         both = present.all(-1, keepdim=True).to(cond.dtype)
         d = (safe[:, 0] - safe[:, 1]) / POSITION_SCALE_M * both
         return torch.cat([f.reshape(len(f), -1), d, d.norm(dim=-1, keepdim=True)], -1)
@@ -119,11 +132,15 @@ class ScoreNet(nn.Module):
         return torch.cat(parts, -1)
 
     def logit(self, feat: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
-        """Logits (B,) for cloud features (from :meth:`features`) and conditions (B, 6), object frame."""
-        g, centre = feat[:, :self.enc_dim], feat[:, self.enc_dim:self.enc_dim + 3]
+        """Logits (B,) for cloud features (from :meth:`features`): (B, D), or (D,) for one cloud
+        and every condition, and conditions (B, 6), object frame."""
+        one = feat.dim() == 1
+        rows = feat.expand(len(cond), -1) if one else feat
+        g, centre = rows[:, :self.enc_dim], rows[:, self.enc_dim:self.enc_dim + 3]
         parts = [g, encode_condition(centre_condition(cond, centre))]
         if self.local is not None:
-            parts.append(self.local(feat[:, self.enc_dim + 3:].reshape(len(feat), -1, 4), cond))
+            cloud = (feat[None] if one else feat)[:, self.enc_dim + 3:]
+            parts.append(self.local(cloud.reshape(len(cloud), -1, 4), cond, one_cloud=one))
         return self.head(torch.cat(parts, -1))[..., 0]
 
     def score(self, feat: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
