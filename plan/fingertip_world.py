@@ -128,9 +128,10 @@ class FingertipWorld:
         overhead on 3-vectors costs more than the PhysX step itself (a bare step takes about
         10 us), and arithmetic on numpy scalars costs about ten times that of floats (measured:
         8.5 us against under 1 us per finger). The values are those of the numpy expression
-        ``-k (p - target) - c v`` with p and v the float32 arrays PhysX returns: the damping
-        product is formed in float32 (as numpy forms a float times a float32), the rest in
-        float64, so the forces are bit-identical to the array form."""
+        ``-k (p - target) - c v`` with p and v the float32 arrays PhysX returns, formed in
+        float64; numpy forms the damping product ``c v`` in float32 (a float times a float32
+        array), which gives the same value whenever c is a power of two, as the configured
+        2 N s/m is: then the forces are bit-identical to the array form."""
         t = self.tip
         k, c, cap = t.k_N_per_m, t.damping_N_s_per_m, t.force_cap_N
         forces = np.zeros((2, 3))
@@ -140,9 +141,9 @@ class FingertipWorld:
                 continue
             b = self.bodies[i]
             px, py, pz = b.entity_pose.p.tolist()
-            cvx, cvy, cvz = (c * b.linear_velocity).tolist()
+            vx, vy, vz = b.linear_velocity.tolist()
             tx, ty, tz = tl[i]
-            fx, fy, fz = -k * (px - tx) - cvx, -k * (py - ty) - cvy, -k * (pz - tz) - cvz
+            fx, fy, fz = -k * (px - tx) - c * vx, -k * (py - ty) - c * vy, -k * (pz - tz) - c * vz
             n = (fx * fx + fy * fy + fz * fz) ** 0.5
             if n > cap:
                 s = cap / n
