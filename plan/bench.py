@@ -61,6 +61,7 @@ def rollout_ratio(scene, params: dict, n_rollouts: int = 20) -> dict:
 
 
 def _bench(args) -> int:
+    from plan.bench_figure import plan_time_figure
     from plan.cli import load_models
     from plan.planner import plan_scene
     from plan.scene import load_scene
@@ -88,7 +89,11 @@ def _bench(args) -> int:
            "median_rollout_ratio": float(np.median([r["ratio"] for r in rows])),
            "median_rollout_ratio_vs_sleeping": float(np.median([r["ratio_vs_sleeping"] for r in rows])),
            "profile": params.get("profile")}
-    return report("plan", res, args.out)
+    rc = report("plan", res, args.out)
+    png = plan_time_figure(rows, Path(args.out or "bench/plan.json").with_suffix(".png"))
+    if png is not None:
+        print(f"wrote {png}")
+    return rc
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -698,3 +698,14 @@ def test_the_worker_model_cache_reloads_for_another_completion_check_and_keeps_o
         assert len(loads) == 2 and torch.get_num_threads() == 1  # cached, and one thread all the same
     finally:
         torch.set_num_threads(before)
+
+
+def test_plan_time_figure_stacks_the_phases_and_skips_rollouts_only_runs(tmp_path):
+    from plan.bench_figure import plan_time_figure
+
+    rows = [{"scenario": "ruler", "plan_wall_s": 50.0, "timings_s": {"graph": 9.0, "mppi": 35.0, "completion": 1.0}},
+            {"scenario": "plate", "plan_wall_s": 80.0, "timings_s": {"graph": 8.0, "mppi": 60.0, "motion": 2.0}}]
+    png = plan_time_figure(rows, tmp_path / "b" / "plan.png")
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert plan_time_figure([{"scenario": "ruler", "ratio": 0.4}], tmp_path / "none.png") is None
+    assert not (tmp_path / "none.png").exists()
