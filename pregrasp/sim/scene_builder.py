@@ -257,7 +257,8 @@ class SimScene:
 
     def _check_body(self, what: str, body) -> None:
         # on Python floats: called every few steps of every rollout, where numpy's per-call
-        # overhead on 3-vectors cost more than the physics step (about 25 us against 4 per body)
+        # overhead on 3-vectors cost more than the physics step (a check of the planner's object
+        # and two fingertips: 83-92 us on numpy, 16 us on floats)
         pose = body.entity_pose
         if not all(map(math.isfinite, pose.p.tolist() + pose.q.tolist())):
             self._fail(f"{what} has a non-finite pose")
