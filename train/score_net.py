@@ -86,9 +86,9 @@ class ContactLocal(nn.Module):
 
     def forward(self, clouds: torch.Tensor, cond: torch.Tensor, one_cloud: bool = False) -> torch.Tensor:
         """``one_cloud``: every row's cloud is the same (clouds (1, N, 4)); each distinct fingertip
-        position is then grouped once. The contact graph asks 15 queries of every pair of some 40
-        triangles, five placements per triangle: some 26,000 conditions, 200-odd distinct fingertips
-        (measured on the food container: this module took 5.0 of the graph's 13.0 s)."""
+        position is then grouped once. The contact graph asks 15 queries of every pair of its
+        triangles, five placements per triangle: on the food container's 48 triangles 34,560
+        conditions with 240 distinct fingertips (this module took 5.0 of the graph's 13.0 s)."""
         tips = cond.reshape(-1, 2, 3)
         present = given(cond)[..., 0]  # (B, 2)
         safe = torch.where(present[..., None], tips, torch.zeros_like(tips))
