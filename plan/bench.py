@@ -12,7 +12,7 @@ import numpy as np
 
 def rollout_ratio(scene, params: dict, n_rollouts: int = 20) -> dict:
     """Physics steps per second inside MPPI rollouts (controls, teleports, projections, restore)
-    against bare ``scene.step()`` calls of the same world with the fingertips on the object.
+    against bare PhysX steps of the same world with the fingertips on the object.
 
     The bare steps start from the end of a rollout, both fingertips on the object. Left alone,
     PhysX puts the object and the tips to sleep within a few steps, and a step of a sleeping scene
@@ -38,11 +38,13 @@ def rollout_ratio(scene, params: dict, n_rollouts: int = 20) -> dict:
     t_roll = time.perf_counter() - t
     n_steps = n_rollouts * 2 * steps
 
+    bare = world.sim.scene.physx_system.step  # what a rollout step calls (FingertipWorld.step)
+
     def bare_steps() -> float:
         sim.run(ctrls[0])
         t = time.perf_counter()
         for _ in range(n_steps):
-            world.sim.scene.step()
+            bare()
         return time.perf_counter() - t
 
     t_sleeping = bare_steps()
@@ -65,7 +67,7 @@ def _bench(args) -> int:
     from plan.cli import load_models
     from plan.planner import plan_scene
     from plan.scene import load_scene
-    from pregrasp.cli.bench import report
+    from pregrasp.cli.bench import report, report_path
     from pregrasp.params import resolve_params
 
     params = resolve_params(args.params, args.profile)
@@ -90,7 +92,7 @@ def _bench(args) -> int:
            "median_rollout_ratio_vs_sleeping": float(np.median([r["ratio_vs_sleeping"] for r in rows])),
            "profile": params.get("profile")}
     rc = report("plan", res, args.out)
-    png = plan_time_figure(rows, Path(args.out or "bench/plan.json").with_suffix(".png"))
+    png = plan_time_figure(rows, report_path("plan", args.out).with_suffix(".png"))
     if png is not None:
         print(f"wrote {png}")
     return rc

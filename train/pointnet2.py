@@ -103,8 +103,8 @@ def distinct_rows(xyz: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None
     encoder's time, computed again for every copy."""
     if len(xyz) < 2:
         return None
-    _, inv = torch.unique(xyz.reshape(len(xyz), -1), dim=0, return_inverse=True)
-    U = int(inv.max()) + 1
+    u, inv = torch.unique(xyz.reshape(len(xyz), -1), dim=0, return_inverse=True)
+    U = len(u)
     if U == len(xyz):
         return None
     rep = torch.full((U,), len(xyz), dtype=torch.long).scatter_reduce_(0, inv, torch.arange(len(xyz)), "amin")

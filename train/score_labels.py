@@ -254,11 +254,11 @@ def code_version() -> str:
     return source_hash(Path(__file__).resolve().parents[1], LABEL_SOURCES)
 
 
-def labels_hash(params: dict, cvae_hash: str, score_hash: str | None = None, code: str | None = None) -> str:
-    """The stage's hash, of the parameters, the generators' hash and the code version (``code``;
-    None: :func:`code_version`); a mining round also hashes ``train.mining`` and the mined score
-    function."""
-    up = f"{cvae_hash}/code:{code_version() if code is None else code}"
+def labels_hash(params: dict, cvae_hash: str, score_hash: str | None, code: str) -> str:
+    """The stage's hash, of the parameters, the generators' hash and the code version (``code``,
+    :func:`code_version`); a mining round (``score_hash`` not None) also hashes ``train.mining``
+    and the mined score function."""
+    up = f"{cvae_hash}/code:{code}"
     if score_hash is None:
         return stage_hash(params, "labels", upstream=up)
     return stage_hash(params, "labels", "mining", upstream=f"{up}/mined:{score_hash}")

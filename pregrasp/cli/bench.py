@@ -117,10 +117,15 @@ def _wrench_processes(points: np.ndarray, normals: np.ndarray, cfg, workers: int
         return len(points) / (time.perf_counter() - t)
 
 
+def report_path(name: str, out: str | None) -> Path:
+    """Where :func:`report` writes a benchmark's JSON: ``out``, else ``bench/<name>.json``."""
+    return Path(out or f"bench/{name}.json")
+
+
 def report(name: str, res: dict, out: str | None) -> int:
-    """Print a benchmark's figures and write them as JSON (default ``bench/<name>.json``)."""
+    """Print a benchmark's figures and write them as JSON (:func:`report_path`)."""
     print(json.dumps({k: v for k, v in res.items() if k != "per_object"}, indent=2))
-    path = Path(out or f"bench/{name}.json")
+    path = report_path(name, out)
     write_json(path, res)
     print(f"wrote {path}")
     return 0
