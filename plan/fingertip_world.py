@@ -11,6 +11,7 @@ bit-identical.
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,10 @@ PLACE_CLEARANCE_M = 5e-4
 """Gap (m) left between a placed fingertip and the object's collision parts; the push closes it."""
 PARK = np.array([[0.0, 0.0, 10.0], [1.0, 0.0, 10.0]])
 """Where detached fingertips wait (world, m): far from any scene."""
+_BODY_FLOATS = 13
+"""float32 values per rigid body in PhysX's packed state: pose (quaternion w x y z, then
+position), linear velocity, angular velocity (what :meth:`FingertipWorld.step` reads)."""
+_POS_VEL = struct.Struct("6f")
 
 
 @dataclass(frozen=True)
@@ -72,7 +77,13 @@ class FingertipWorld:
             for b in self.bodies:
                 b.set_max_linear_velocity(float(tip.max_speed_m_s))
         self.dt = cfg.timestep_s
-        self._physx_step = self.sim.scene.physx_system.step  # what sapien.Scene.step calls, one lookup less per step
+        system = self.sim.scene.physx_system
+        self._physx_step = system.step  # what sapien.Scene.step calls, one lookup less per step
+        self._pack_state = system.pack
+        dyn = list(system.rigid_dynamic_components)  # the order of the packed state
+        self._tip_offsets = [4 * (_BODY_FLOATS * next(j for j, d in enumerate(dyn) if d is b) + 4)
+                             for b in self.bodies]  # byte offset of each tip's position, then velocity
+        self.last_forces = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
         # the collision parts as half-spaces (rows n, d with n.x + d <= 0 inside; object frame)
         self._planes = [ConvexHull(np.asarray(v, float)).equations for v, _ in scene.obj.parts]
         self.initial = self.sim.pack(canonical=True)
@@ -120,42 +131,48 @@ class FingertipWorld:
         self.sim.set_object_pose(FINGERS[i], _pose(PARK[i]))
         self.sim.set_object_velocity(FINGERS[i])
 
-    def step(self, targets: np.ndarray, active: np.ndarray) -> np.ndarray:
+    def step(self, targets, active) -> None:
         """One physics step with the PD-like push of the active fingertips towards ``targets``
-        (2, 3) world; returns the applied forces (2, 3) N.
+        ((2, 3) world, an array or nested lists); ``active`` (2,) bools. The forces applied are
+        :meth:`applied_forces`.
 
         Written with scalar arithmetic on Python floats: with two bodies, numpy's per-call
         overhead on 3-vectors costs more than the PhysX step itself (a bare step takes about
         10 us), and arithmetic on numpy scalars costs about ten times that of floats (measured:
-        8.5 us against under 1 us per finger). The values are those of the numpy expression
-        ``-k (p - target) - c v`` with p and v the float32 arrays PhysX returns, formed in
-        float64; numpy forms the damping product ``c v`` in float32 (a float times a float32
+        8.5 us against under 1 us per finger). The tips' positions and velocities come from one
+        read of PhysX's packed state (about 1.4 us for both, against 5.4 us for the two property
+        reads per finger); they are the float32 values the properties return. The forces are
+        those of the numpy expression ``-k (p - target) - c v`` on those float32 arrays, formed
+        in float64; numpy forms the damping product ``c v`` in float32 (a float times a float32
         array), which gives the same value whenever c is a power of two, as the configured
-        2 N s/m is: then the forces are bit-identical to the array form."""
+        2 N s/m is: then the forces are bit-identical to the array form. PhysX receives them
+        rounded to float32."""
         t = self.tip
         k, c, cap = t.k_N_per_m, t.damping_N_s_per_m, t.force_cap_N
-        forces = np.zeros((2, 3))
-        tl = targets.tolist()
+        tl = targets.tolist() if isinstance(targets, np.ndarray) else targets
+        state = self._pack_state()
+        forces = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
         for i in (0, 1):
             if not active[i]:
                 continue
-            b = self.bodies[i]
-            px, py, pz = b.entity_pose.p.tolist()
-            vx, vy, vz = b.linear_velocity.tolist()
+            px, py, pz, vx, vy, vz = _POS_VEL.unpack_from(state, self._tip_offsets[i])
             tx, ty, tz = tl[i]
             fx, fy, fz = -k * (px - tx) - c * vx, -k * (py - ty) - c * vy, -k * (pz - tz) - c * vz
             n = (fx * fx + fy * fy + fz * fz) ** 0.5
             if n > cap:
                 s = cap / n
                 fx, fy, fz = fx * s, fy * s, fz * s
-            f = np.array([fx, fy, fz], np.float32)
-            b.add_force_torque(f, _ZERO3)
-            forces[i] = f
+            forces[i] = f = (fx, fy, fz)
+            self.bodies[i].add_force_torque(f, _ZERO3)
+        self.last_forces = forces
         self._physx_step()
         self.sim.steps_taken += 1
         if self.sim.steps_taken % self.sim.cfg.guard_interval_steps == 0:
             self.sim.check_state()
-        return forces
+
+    def applied_forces(self) -> np.ndarray:
+        """(2, 3) N: the forces of the last :meth:`step`, as PhysX received them (float32 values)."""
+        return np.asarray(self.last_forces, np.float32).astype(np.float64)
 
 
 def contact_summary(world: FingertipWorld) -> dict:

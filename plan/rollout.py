@@ -162,10 +162,12 @@ class PathSimulator:
             all_targets = anchors[None] + knot_offsets(c.knots[i], self.steps)  # (steps, 2, 3)
             if i == N - 1 and self.settle_steps:  # the hold: the last targets kept
                 all_targets = np.concatenate([all_targets, np.repeat(all_targets[-1:], self.settle_steps, 0)])
+            step_targets = all_targets.tolist()  # the step's arithmetic is on floats (FingertipWorld.step)
+            act_flags = act.tolist()
             for t in range(len(all_targets)):
-                targets = all_targets[t]
-                forces = w.step(targets, act)
+                w.step(step_targets[t], act_flags)
                 if record:
+                    targets = all_targets[t]
                     cs = contact_summary(w)
                     for k in ("pen_tip", "pen_env", "touching"):
                         rec[k].append(cs[k])
@@ -175,7 +177,7 @@ class PathSimulator:
                     rec["tips"].append(w.tip_positions())
                     rec["targets"].append(np.where(act[:, None], targets, np.nan))
                     rec["active"].append(act.copy())
-                    rec["forces"].append(forces)
+                    rec["forces"].append(w.applied_forces())
                     rec["stage"].append(i)
             # where the active fingers are now; one that drifted off has lost contact
             T_end = w.object_pose()

@@ -498,7 +498,8 @@ def test_fingertip_push_is_the_pd_law_of_the_state_before_the_step(world):
         capped += int((norm > cfg.force_cap_N).sum())
         want = np.where(norm > cfg.force_cap_N, want * (cfg.force_cap_N / norm), want).astype(np.float32)
         want[~active] = 0.0
-        np.testing.assert_array_equal(w.step(targets, active), want.astype(np.float64))
+        w.step(targets, active)
+        np.testing.assert_array_equal(w.applied_forces(), want.astype(np.float64))
     assert capped > 0  # both branches ran
 
 
