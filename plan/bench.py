@@ -71,6 +71,8 @@ def _bench(args) -> int:
     from pregrasp.params import resolve_params
 
     params = resolve_params(args.params, args.profile)
+    if args.rollout_processes is not None:
+        params["plan"]["rollout_processes"] = args.rollout_processes
     names = args.scenarios or params["plan"]["scenarios"]
     models = None if args.rollouts_only else load_models(params, Path(args.models), Path(args.dataset))
     rows = []
@@ -90,7 +92,8 @@ def _bench(args) -> int:
     res = {"scenes": rows, "median_plan_wall_s": float(np.median(walls)) if walls else None,
            "median_rollout_ratio": float(np.median([r["ratio"] for r in rows])),
            "median_rollout_ratio_vs_sleeping": float(np.median([r["ratio_vs_sleeping"] for r in rows])),
-           "profile": params.get("profile")}
+           "profile": params.get("profile"), "rollout_worlds": int(params["plan"].get("rollout_worlds", 1)),
+           "rollout_processes": int(params["plan"].get("rollout_processes", 1))}
     rc = report("plan", res, args.out)
     png = plan_time_figure(rows, report_path("plan", args.out).with_suffix(".png"))
     if png is not None:
@@ -106,6 +109,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dataset", default="data/datagen")
     p.add_argument("--params", default="params.yaml")
     p.add_argument("--profile", default=None)
+    p.add_argument("--rollout-processes", type=int, default=None,
+                   help="processes simulating MPPI's rollout worlds in the planning runs (default: "
+                        "plan.rollout_processes)")
     p.add_argument("--out")
     p.set_defaults(func=_bench)
     from plan.motion_bench import register as register_motion

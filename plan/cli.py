@@ -53,6 +53,8 @@ def _plan(args) -> int:
         motion["enabled"] = False
     if args.motion_order:
         motion["order"] = args.motion_order
+    if args.rollout_processes is not None:
+        params["plan"]["rollout_processes"] = args.rollout_processes
     scene = load_scene(args.scenario, params)  # bad scenario: one-line error before any model loads
     models = load_models(params, Path(args.models), Path(args.dataset))
 
@@ -196,6 +198,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="folder with cvae/, score/ and the label sets that score/metrics.json names")
     p.add_argument("--dataset", default="data/datagen")
     p.add_argument("--variant", default=None, help="score function variant (default: plan.score_variant)")
+    p.add_argument("--rollout-processes", type=int, default=None,
+                   help="processes simulating MPPI's rollout worlds, this one included (default: "
+                        "plan.rollout_processes; the result does not depend on it)")
     p.add_argument("--no-motion", action="store_true", help="skip hand motion synthesis (plan.motion.enabled)")
     p.add_argument("--motion-order", choices=("reverse", "forward"), default=None,
                    help="keyframe solving order of the motion synthesis (default: plan.motion.order)")

@@ -120,11 +120,17 @@ def drag_noise(rng: np.random.Generator, samples: int, stages: int, knots: int, 
 
 
 def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, rng: np.random.Generator,
-             keep: int = 1):
+             keep: int = 1, run_many=None):
     """MPPI on one path; returns (best controls, best cost, cost history per iteration (I, S),
     elite): ``elite`` lists (cost, controls) of the ``keep`` cheapest rollouts that ran and kept the
     finger-relocation rule, over all iterations, cheapest first (its first entry is the best unless
-    only rule-breaking rollouts were cheaper; none kept the rule: the best alone)."""
+    only rule-breaking rollouts were cheaper; none kept the rule: the best alone).
+
+    ``run_many``: list of Controls -> their Rollouts (None where the simulation exploded), e.g.
+    :meth:`plan.rollout_worlds.RolloutWorlds.run`; None: one after the other in ``sim``."""
+    if run_many is None:
+        def run_many(cs):
+            return [_run(sim, c) for c in cs]
     N = len(sim.pairs)
     T0 = scene.object_pose
     inward = np.stack([[-(T0[:3, :3] @ sim.tri_normals[sim.pairs[i, f]]) for f in (0, 1)] for i in range(N)])
@@ -145,7 +151,7 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
             modes[s_i] = m
             valid.append(ok)
             ctrls.append(Controls(modes=m, bary=_softmax(lg[s_i]), knots=kn[s_i]))
-        rolls = [_run(sim, c) for c in ctrls]
+        rolls = run_many(ctrls)
         ran = np.array([r is not None for r in rolls])
         J = np.full(S, EXPLODED_COST)
         if ran.any():

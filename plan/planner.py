@@ -25,6 +25,7 @@ from plan.fingertip_world import FingertipConfig, FingertipWorld
 from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
 from plan.rollout import BLOCKED_OVERLAP_M, MODE_NAMES, PathSimulator
+from plan.rollout_worlds import RolloutWorlds
 from pregrasp.errors import ManifestError, SimulationError
 from pregrasp.feasibility.wrench_config import WrenchConfig
 from pregrasp.geometry.point_cloud import surface_points
@@ -303,13 +304,20 @@ def best_verified(scene, models: Models, params: dict, elite: list, seed: int, n
 def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) -> PlanResult:
     pc = params["plan"]
     t0 = time.perf_counter()
+    tip_cfg = FingertipConfig.from_dict(pc.get("fingertip"))
+    # started first: worker processes build their worlds while this one builds the graph
+    with RolloutWorlds(scene, tip_cfg, int(pc.get("rollout_worlds", 1)), int(pc.get("rollout_processes", 1))) as rw:
+        return _plan_scene(scene, models, params, seed, progress, rw, tip_cfg, t0)
+
+
+def _plan_scene(scene, models: Models, params: dict, seed: int, progress, rw: RolloutWorlds, tip_cfg,
+                t0: float) -> PlanResult:
+    pc = params["plan"]
     rng = np.random.default_rng(seed)
     sf = scene_score(scene, models, params, seed)
-    tip_cfg = FingertipConfig.from_dict(pc.get("fingertip"))
     tri, g = scene_graph(scene, sf, float(pc["top_percent"]), seed, graph_tip_radius(pc))
     paths = best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]), bool(pc.get("distinct_ends", False)))
     t_graph = time.perf_counter() - t0
-    world = FingertipWorld(scene, tip_cfg)
 
     def path_sim(w, pairs):
         return PathSimulator(w, tri, pairs, int(pc["steps_per_stage"]), int(pc.get("settle_steps", 0)))
@@ -332,8 +340,8 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
         tp = time.perf_counter()
         pairs = g.nodes[list(path)]
         ident = {"path": tuple(int(v) for v in path), "nodes": pairs, "path_score": float(score)}
-        sim = path_sim(world, pairs)
-        best, cost, _, elite = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng, keep=verify)
+        sim = rw.set_path(tri, pairs, int(pc["steps_per_stage"]), int(pc.get("settle_steps", 0)))
+        best, cost, _, elite = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng, keep=verify, run_many=rw.run)
         t1 = time.perf_counter()
         t_mppi += t1 - tp
         out = best_verified(scene, models, params, elite if verify > 1 else [(cost, best)], seed + k,

@@ -27,13 +27,18 @@ class _Run:
     dataset: str
 
 
+NOT_IN_HASH = ("scenarios", "seeds", "rollout_processes")
+"""Plan settings a run's result does not depend on: which runs there are, and how many processes
+simulate the rollout worlds (:mod:`plan.rollout_worlds`)."""
+
+
 def plan_hash(params: dict, models_dir: Path) -> str:
-    """Hash of the plan settings and of the models' own recorded hashes."""
+    """Hash of the plan settings (less :data:`NOT_IN_HASH`) and of the models' own recorded hashes."""
     ups = {}
     for sub in ("cvae", "score"):
         p = Path(models_dir) / sub / "metrics.json"
         ups[sub] = json.loads(p.read_text())["params_hash"] if p.is_file() else None
-    plan = {k: v for k, v in params["plan"].items() if k not in ("scenarios", "seeds")}
+    plan = {k: v for k, v in params["plan"].items() if k not in NOT_IN_HASH}
     return params_hash({"plan": plan, "models": ups, "datagen_ik": params["datagen"].get("ik"),
                         "completion_check": params.get("train", {}).get("completion_check")})
 

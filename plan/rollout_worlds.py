@@ -1,0 +1,162 @@
+"""MPPI's rollouts in several identical fingertip worlds, in this process or beside it.
+
+PhysX's step depends on what a world simulated before (its internal pair and solver ordering;
+``pack``/``unpack`` restore poses and velocities only): the same controls, run in a world that
+ran other rollouts first, can end some millimetres elsewhere (measured on the food container:
+5 of 30 random rollouts, up to 6 mm). Moving the bodies out of each other's reach, or taking
+them out of the scene and back, before a rollout does not remove it (tried: 4 and 15 of 30 then
+differ). So a rollout's result is defined by the world it runs in and that world's history:
+rollout ``i`` of every batch runs in world ``i mod worlds``. A world's history is then the same
+whichever process holds it (tested: a world gives the same results alone in a process and after
+other worlds were built and run beside it), and the planner's result depends on ``worlds`` (a
+planning setting) but not on ``processes`` (how many cores simulate them).
+
+With ``processes`` > 1, worlds ``j`` with ``j mod processes`` = p > 0 live in worker process p
+(spawned, so nothing of this process's PhysX state is inherited), and a batch's rollouts run
+there while this process runs its own. The score function, the sampling and everything else of
+MPPI stay in this process.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import traceback
+from dataclasses import dataclass
+
+import numpy as np
+
+from pregrasp.errors import SimulationError, StageError
+
+
+@dataclass(frozen=True)
+class _Path:
+    triangles: np.ndarray
+    pairs: np.ndarray
+    steps_per_stage: int
+    settle_steps: int
+
+
+def _simulators(worlds: dict, path: _Path) -> dict:
+    from plan.rollout import PathSimulator
+
+    return {j: PathSimulator(w, path.triangles, path.pairs, path.steps_per_stage, path.settle_steps)
+            for j, w in worlds.items()}
+
+
+def _run_batch(sims: dict, n_worlds: int, batch: list) -> list:
+    """[(i, Rollout or None)] for the (i, controls) of ``batch`` (None: the simulation exploded)."""
+    out = []
+    for i, c in batch:
+        try:
+            out.append((i, sims[i % n_worlds].run(c)))
+        except SimulationError:
+            out.append((i, None))
+    return out
+
+
+def _serve(conn, scene, tip_cfg, world_ids: list[int], n_worlds: int) -> None:
+    """A worker process: builds its worlds, then answers ``("path", _Path)``, ``("run", batch)``
+    and ``("close",)`` until told to close or the parent goes away."""
+    from plan.fingertip_world import FingertipWorld
+
+    try:
+        worlds = {j: FingertipWorld(scene, tip_cfg) for j in world_ids}
+        sims: dict = {}
+        conn.send(("ready", None))
+        while True:
+            msg = conn.recv()
+            if msg[0] == "close":
+                return
+            if msg[0] == "path":
+                sims = _simulators(worlds, msg[1])
+                continue
+            conn.send(("done", _run_batch(sims, n_worlds, msg[1])))
+    except EOFError:  # the parent is gone
+        return
+    except Exception:
+        conn.send(("error", traceback.format_exc()))
+
+
+class RolloutWorlds:
+    """``worlds`` fingertip worlds of ``scene`` over ``processes`` processes (this one included).
+
+    Use as a context manager (the workers are closed on exit). :meth:`set_path` before
+    :meth:`run`; :meth:`run` returns the rollouts in the order of the controls given."""
+
+    def __init__(self, scene, tip_cfg, worlds: int = 1, processes: int = 1):
+        from plan.fingertip_world import FingertipWorld
+
+        self.n_worlds = max(1, int(worlds))
+        self.n_proc = min(max(1, int(processes)), self.n_worlds)
+        self._conns, self._procs = [], []
+        ctx = mp.get_context("spawn")
+        for p in range(1, self.n_proc):  # started first: they build their worlds while this one works
+            ids = [j for j in range(self.n_worlds) if j % self.n_proc == p]
+            a, b = ctx.Pipe()
+            proc = ctx.Process(target=_serve, args=(b, scene, tip_cfg, ids, self.n_worlds), daemon=True)
+            proc.start()
+            b.close()
+            self._conns.append(a)
+            self._procs.append(proc)
+        self.worlds = {j: FingertipWorld(scene, tip_cfg) for j in range(self.n_worlds) if j % self.n_proc == 0}
+        self._sims: dict = {}
+        self._ready = False
+
+    def _recv(self, conn):
+        try:
+            kind, payload = conn.recv()
+        except EOFError as exc:
+            raise StageError("a rollout worker process died") from exc
+        if kind == "error":
+            raise StageError(f"a rollout worker failed:\n{payload}")
+        return payload
+
+    def set_path(self, triangles: np.ndarray, pairs: np.ndarray, steps_per_stage: int, settle_steps: int = 0):
+        """Simulate along this path from now on; returns the first world's simulator (for
+        everything MPPI asks besides the rollouts: the path's triangles and normals)."""
+        if not self._ready:
+            for c in self._conns:
+                self._recv(c)
+            self._ready = True
+        path = _Path(np.asarray(triangles), np.asarray(pairs), int(steps_per_stage), int(settle_steps))
+        for c in self._conns:
+            c.send(("path", path))
+        self._sims = _simulators(self.worlds, path)
+        return self._sims[0]
+
+    def run(self, controls: list) -> list:
+        """The Rollout of each controls (None where its simulation exploded), rollout ``i`` in
+        world ``i mod worlds``."""
+        by_proc = [[] for _ in range(self.n_proc)]
+        for i, c in enumerate(controls):
+            by_proc[(i % self.n_worlds) % self.n_proc].append((i, c))
+        for conn, batch in zip(self._conns, by_proc[1:]):
+            conn.send(("run", batch))
+        out: list = [None] * len(controls)
+        for i, r in _run_batch(self._sims, self.n_worlds, by_proc[0]):
+            out[i] = r
+        for conn in self._conns:
+            for i, r in self._recv(conn):
+                out[i] = r
+        return out
+
+    def close(self) -> None:
+        for c in self._conns:
+            try:
+                c.send(("close",))
+            except (BrokenPipeError, OSError):
+                pass
+        for p in self._procs:
+            p.join(timeout=10)
+            if p.is_alive():
+                p.kill()
+        self._conns, self._procs = [], []
+
+    def __enter__(self) -> "RolloutWorlds":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+__all__ = ["RolloutWorlds"]
