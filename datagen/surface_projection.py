@@ -9,6 +9,8 @@ nothing here changes what a datagen cell contains.
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 import trimesh
 
@@ -57,23 +59,61 @@ def clear_at(cell: PreparedCell, points_obj: np.ndarray, normals_obj: np.ndarray
                      contact_rule(cell))
 
 
+class ObjectMesh:
+    """One object's mesh (object frame) for exact projection, and the mesh cut to
+    :data:`CLEAR_EDGE_M`: what a :class:`CellSurface` needs that does not depend on the cell's
+    pose. ``PreparedCell.obj.mesh`` builds a new Trimesh on every access, and trimesh its
+    query structures on the first query of each: on a 16k-triangle YCB mesh the tree and the
+    cut took about 0.5 s of a planner's 1.1 s completion check (the keyboard), for every final
+    pose of the same object. Kept per mesh (:func:`object_mesh`), the same arrays and the same
+    trimesh calls give the same projections."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
+        self.mesh = trimesh.Trimesh(vertices, faces, process=False)
+        self.normals = np.asarray(self.mesh.face_normals, float)
+        v, f, parent = trimesh.remesh.subdivide_to_size(self.mesh.vertices, self.mesh.faces, CLEAR_EDGE_M,
+                                                        max_iter=20, return_index=True)
+        self.cut_vertices, self.cut_faces, self.cut_parent = np.asarray(v, float), np.asarray(f), np.asarray(parent)
+        for a in (self.cut_vertices, self.cut_faces, self.cut_parent):
+            a.flags.writeable = False
+
+
+_MESHES_KEPT = 4
+_OBJECT_MESHES: dict[bytes, ObjectMesh] = {}
+
+
+def object_mesh(obj) -> ObjectMesh:
+    """The :class:`ObjectMesh` of a processed object, built once per distinct mesh in this
+    process (keyed by its vertices and faces; the :data:`_MESHES_KEPT` latest are kept)."""
+    v, f = np.ascontiguousarray(obj.vertices, float), np.ascontiguousarray(obj.faces, np.int64)
+    key = hashlib.sha1(np.asarray(v.shape + f.shape).tobytes() + v.tobytes() + f.tobytes()).digest()
+    m = _OBJECT_MESHES.get(key)
+    if m is None:
+        if len(_OBJECT_MESHES) >= _MESHES_KEPT:
+            del _OBJECT_MESHES[next(iter(_OBJECT_MESHES))]
+        m = _OBJECT_MESHES[key] = ObjectMesh(v, f)
+    return m
+
+
 class CellSurface:
-    """A cell's mesh for exact projection (``PreparedCell.obj.mesh`` builds a new Trimesh, and
-    trimesh its query structures, on every access), and the part of it a pad may press."""
+    """A cell's mesh for exact projection (the object's :class:`ObjectMesh`), and the part of it
+    a pad may press."""
 
     def __init__(self, cell: PreparedCell):
         if not np.array_equal(clear_at(cell, cell.pts, cell.nrm), cell.clear_of_obstacles):
             raise ValueError("the cell's samples were judged by another contact rule than "
                              f"{contact_rule(cell)!r}: set cell.contact_rule")
-        self.mesh = cell.obj.mesh
-        self.normals = np.asarray(self.mesh.face_normals, float)
+        om = object_mesh(cell.obj)
+        self.mesh, self.normals = om.mesh, om.normals
         # the clear part: triangles of the mesh cut to CLEAR_EDGE_M whose three corners are clear
         # (a procedural box's side is two triangles with corners on the table; cut, the side's
         # clear band above the table is kept)
-        v, f, parent = trimesh.remesh.subdivide_to_size(self.mesh.vertices, self.mesh.faces, CLEAR_EDGE_M,
-                                                        max_iter=20, return_index=True)
+        v, f, parent = om.cut_vertices, om.cut_faces, om.cut_parent
         nf = self.normals[parent]
-        ok = clear_at(cell, np.asarray(v, float)[f].reshape(-1, 3), np.repeat(nf, 3, axis=0)).reshape(-1, 3).all(1)
+        if contact_rule(cell) == "distance":  # a function of the point alone: each corner judged once
+            ok = clear_at(cell, v, np.zeros_like(v))[f].all(1)
+        else:  # the pad rule also reads the normal, which is each face's own
+            ok = clear_at(cell, v[f].reshape(-1, 3), np.repeat(nf, 3, axis=0)).reshape(-1, 3).all(1)
         self.clear_normals = nf[ok]
         self.clear_mesh = trimesh.Trimesh(v, f[ok], process=False) if ok.any() else None
 
@@ -150,5 +190,5 @@ def projected_contacts(cell: PreparedCell, tips: np.ndarray, active: np.ndarray,
     return c, n, clear
 
 
-__all__ = ["PROJECTIONS", "CellSurface", "cell_surface", "clear_at", "contact_rule", "pressable", "project",
-           "project_to_mesh", "projected_contacts"]
+__all__ = ["PROJECTIONS", "CellSurface", "ObjectMesh", "cell_surface", "clear_at", "contact_rule", "object_mesh",
+           "pressable", "project", "project_to_mesh", "projected_contacts"]

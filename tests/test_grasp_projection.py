@@ -92,6 +92,36 @@ def test_exposed_keeps_clear_points_exact_and_moves_hidden_ones_onto_clear_trian
     assert np.abs(out[0][0] - out[1][0]).max() < 1e-9  # no sampling seed in the answer
 
 
+def test_the_kept_object_mesh_gives_what_a_fresh_one_gives(box_cells):
+    """Cells of one object share one ObjectMesh; with it, and with each corner of the cut mesh
+    judged once, a cell's clear part and its projections are those of a surface built from a
+    fresh mesh and judged corner by corner (as before the object mesh was kept)."""
+    import trimesh
+
+    from datagen import surface_projection as sp
+
+    a, b = box_cells
+    assert sp.object_mesh(a.obj) is sp.object_mesh(b.obj)
+    surf = sp.CellSurface(a)
+    mesh = a.obj.mesh
+    normals = np.asarray(mesh.face_normals, float)
+    v, f, parent = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, sp.CLEAR_EDGE_M, max_iter=20,
+                                                    return_index=True)
+    ok = sp.clear_at(a, np.asarray(v, float)[f].reshape(-1, 3), np.repeat(normals[parent], 3, axis=0))
+    ok = ok.reshape(-1, 3).all(1)
+    assert 0 < ok.sum() < len(ok)  # the box stands on the table: part of it is not clear
+    assert np.array_equal(surf.clear_mesh.faces, f[ok]) and np.array_equal(surf.clear_normals, normals[parent][ok])
+    _, _, q = lifted(a, 30)
+    hidden = np.flatnonzero(~a.clear_of_obstacles)[:30]
+    pts = np.concatenate([q, a.pts[hidden] - 0.002 * a.nrm[hidden]])
+    fresh = trimesh.Trimesh(v, f[ok], process=False)
+    for got, want in zip(trimesh.proximity.closest_point(surf.clear_mesh, pts),
+                         trimesh.proximity.closest_point(fresh, pts)):
+        assert np.array_equal(got, want)
+    for got, want in zip(trimesh.proximity.closest_point(surf.mesh, pts), trimesh.proximity.closest_point(mesh, pts)):
+        assert np.array_equal(got, want)
+
+
 def test_the_check_and_the_completion_check_pass_the_projection_on(box_cells):
     """``check_grasps`` and ``certify_completions`` report the contacts where the chosen
     projection put them: the exact feet with ``mesh``, the nearest samples with ``samples``."""
