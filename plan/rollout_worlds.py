@@ -11,15 +11,20 @@ whichever process holds it (tested: a world gives the same results alone in a pr
 other worlds were built and run beside it), and the planner's result depends on ``worlds`` (a
 planning setting) but not on ``processes`` (how many cores simulate them).
 
-With ``processes`` > 1, worlds ``j`` with ``j mod processes`` = p > 0 live in worker process p
-(spawned, so nothing of this process's PhysX state is inherited), and a batch's rollouts run
-there while this process runs its own. The score function, the sampling and everything else of
-MPPI stay in this process.
+With ``processes`` > 1, worlds ``j`` with ``j mod processes`` = p > 0 live in worker process p,
+and a batch's rollouts run there while this process runs its own. The score function, the
+sampling and everything else of MPPI stay in this process. On Linux a worker is forked: it
+inherits the loaded modules and is ready in about 0.4 s; spawned, it imported the planner's
+modules (torch among them) anew, 5 s and 6 s of CPU taken from the contact graph that this
+process builds meanwhile (measured). The worker touches neither torch nor any thread this
+process started, only SAPIEN and numpy.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
+import sys
 import traceback
 from dataclasses import dataclass
 
@@ -54,11 +59,14 @@ def _run_batch(sims: dict, n_worlds: int, batch: list) -> list:
     return out
 
 
-def _serve(conn, scene, tip_cfg, world_ids: list[int], n_worlds: int) -> None:
+def _serve(conn, parent_end, scene, tip_cfg, world_ids: list[int], n_worlds: int) -> None:
     """A worker process: builds its worlds, then answers ``("path", _Path)``, ``("run", batch)``
-    and ``("close",)`` until told to close or the parent goes away."""
+    and ``("close",)`` until told to close or the parent goes away (its end of the pipe, which a
+    forked worker inherits, is closed here so that the parent's exit reads as end of file)."""
     from plan.fingertip_world import FingertipWorld
 
+    parent_end.close()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it closes the workers
     try:
         worlds = {j: FingertipWorld(scene, tip_cfg) for j in world_ids}
         sims: dict = {}
@@ -89,11 +97,11 @@ class RolloutWorlds:
         self.n_worlds = max(1, int(worlds))
         self.n_proc = min(max(1, int(processes)), self.n_worlds)
         self._conns, self._procs = [], []
-        ctx = mp.get_context("spawn")
+        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
         for p in range(1, self.n_proc):  # started first: they build their worlds while this one works
             ids = [j for j in range(self.n_worlds) if j % self.n_proc == p]
             a, b = ctx.Pipe()
-            proc = ctx.Process(target=_serve, args=(b, scene, tip_cfg, ids, self.n_worlds), daemon=True)
+            proc = ctx.Process(target=_serve, args=(b, a, scene, tip_cfg, ids, self.n_worlds), daemon=True)
             proc.start()
             b.close()
             self._conns.append(a)
