@@ -1,11 +1,11 @@
 """MPPI's rollouts in several identical fingertip worlds, in this process or beside it.
 
-PhysX's step depends on what a world simulated before (its internal pair and solver ordering;
-``pack``/``unpack`` restore poses and velocities only): the same controls, run in a world that
-ran other rollouts first, can end some millimetres elsewhere (measured on the food container:
-5 of 30 random rollouts, up to 6 mm). Moving the bodies out of each other's reach, or taking
-them out of the scene and back, before a rollout does not remove it (tried: 4 and 15 of 30 then
-differ). So a rollout's result is defined by the world it runs in and that world's history:
+PhysX's step depends on what a world simulated before (``pack``/``unpack`` restore poses and
+velocities, not whatever else PhysX keeps; what that is was not traced): the same controls, run
+in a world that ran other rollouts first, can end some millimetres elsewhere (measured on the
+food container: 5 of 30 random rollouts, up to 6 mm). Moving the bodies out of each other's
+reach and stepping once, or taking them out of the scene and back, before each rollout does not
+remove it (tried: 4 and 15 of 30 then differ). So a rollout's result is defined by the world it runs in and that world's history:
 rollout ``i`` of every batch runs in world ``i mod worlds``. A world's history is then the same
 whichever process holds it (tested: a world gives the same results alone in a process and after
 other worlds were built and run beside it), and the planner's result depends on ``worlds`` (a
