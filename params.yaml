@@ -143,7 +143,8 @@ plan:
   completion_check: null   # keys of train.completion_check for the planner's completions only ({refine: true})
   verify_rollouts: 1    # > 1: complete this many of MPPI's cheapest rollouts, keep the best (plan/planner.py best_verified)
   rollout_worlds: 2     # MPPI's rollout i runs in world i mod this (plan/rollout_worlds.py): part of the method
-  rollout_processes: 1  # processes that simulate those worlds, this one included; the plan does not depend on it
+  rollout_processes: auto   # processes simulating those worlds, the planner's included; auto: the CPUs shared among
+                            # the plans run at once, at most rollout_worlds; the plan does not depend on it
   check_restarts: 16
   require_physical: true   # a path counts only if its trajectory passes the physical checks (plan/certification.py)
   graph_clear_placements: true   # in-context node queries with a fingertip inside an obstacle score 0 (plan/contact_graph.py)

@@ -28,8 +28,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from eval.run_timing import RUN_SUMMARY, now_iso, read_run_summary, run_record
+from plan.rollout_worlds import with_rollout_processes
 from pregrasp.errors import ManifestError, StageError
-from pregrasp.executor import Failure, make_executor
+from pregrasp.executor import Failure, concurrent_runs, make_executor
 from pregrasp.io.atomic_write import write_json
 from pregrasp.manifest.experiment_manifest import ExperimentManifest
 
@@ -151,15 +152,6 @@ def plan_job(job: RunJob) -> dict:
                    job.extra)
 
 
-def _workers(executor, cfg: dict | None) -> int | None:
-    """How many runs the executor runs at once (1 for serial; the CPUs of a Ray instance)."""
-    for attr in ("workers", "num_cpus"):
-        if isinstance(getattr(executor, attr, None), int):
-            return getattr(executor, attr)
-    backend = (cfg or {}).get("backend", "local")
-    return 1 if backend == "serial" else (cfg or {}).get("workers")
-
-
 def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models: Path, dataset: Path,
                    seeds=None, rows=None, cells=None, budget_paths: int | None = None,
                    run_fn: Callable[[RunJob], dict] = plan_job) -> dict:
@@ -169,6 +161,8 @@ def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models
     ``run_fn`` must be picklable for the process executor and write ``job.out_dir/metrics.json``
     with ``job.extra`` merged in. Raises StageError after the summary when a run failed."""
     started, t0 = now_iso(), time.perf_counter()
+    executor = make_executor(params.get("executor"))
+    params = with_rollout_processes(params, concurrent_runs(executor, params.get("executor")))
     jobs = expand(manifest, params, out, models, dataset, seeds, rows, cells, budget_paths)
     done = {j.out_dir: m for j in jobs if (m := finished(j)) is not None}
     have = twins(out)
@@ -179,7 +173,6 @@ def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models
             done[j.out_dir] = reuse(j, twin, Path(out))
             reused.add(j.out_dir)
     todo = [j for j in jobs if j.out_dir not in done]
-    executor = make_executor(params.get("executor"))
     results = executor.map(run_fn, todo, desc=f"{manifest.id} runs")
     failed = {}
     for j, m in zip(todo, results):
@@ -200,7 +193,7 @@ def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models
     cfg = params.get("executor") or {}
     write_json(folder / RUN_SUMMARY, run_record(manifest.id, started, time.perf_counter() - t0, summary["computed"],
                                                 summary["resumed"], len(failed), cfg.get("backend", "local"),
-                                                _workers(executor, cfg), read_run_summary(folder), len(reused)))
+                                                concurrent_runs(executor, cfg), read_run_summary(folder), len(reused)))
     if failed:
         raise StageError(f"{len(failed)} runs of experiment '{manifest.id}' failed: "
                          + "; ".join(f"{k}: {e}" for k, e in failed.items()))

@@ -66,6 +66,7 @@ def _bench(args) -> int:
     from plan.bench_figure import plan_time_figure
     from plan.cli import load_models
     from plan.planner import plan_scene
+    from plan.rollout_worlds import rollout_processes
     from plan.scene import load_scene
     from pregrasp.cli.bench import report, report_path
     from pregrasp.params import resolve_params
@@ -73,6 +74,7 @@ def _bench(args) -> int:
     params = resolve_params(args.params, args.profile)
     if args.rollout_processes is not None:
         params["plan"]["rollout_processes"] = args.rollout_processes
+    worlds = int(params["plan"].get("rollout_worlds", 1))
     names = args.scenarios or params["plan"]["scenarios"]
     models = None if args.rollouts_only else load_models(params, Path(args.models), Path(args.dataset))
     rows = []
@@ -92,8 +94,8 @@ def _bench(args) -> int:
     res = {"scenes": rows, "median_plan_wall_s": float(np.median(walls)) if walls else None,
            "median_rollout_ratio": float(np.median([r["ratio"] for r in rows])),
            "median_rollout_ratio_vs_sleeping": float(np.median([r["ratio_vs_sleeping"] for r in rows])),
-           "profile": params.get("profile"), "rollout_worlds": int(params["plan"].get("rollout_worlds", 1)),
-           "rollout_processes": int(params["plan"].get("rollout_processes", 1))}
+           "profile": params.get("profile"), "rollout_worlds": worlds,
+           "rollout_processes": rollout_processes(params["plan"].get("rollout_processes", 1), worlds)}
     rc = report("plan", res, args.out)
     png = plan_time_figure(rows, report_path("plan", args.out).with_suffix(".png"))
     if png is not None:

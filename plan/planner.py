@@ -25,7 +25,7 @@ from plan.fingertip_world import FingertipConfig, FingertipWorld
 from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
 from plan.rollout import BLOCKED_OVERLAP_M, MODE_NAMES, PathSimulator
-from plan.rollout_worlds import RolloutWorlds
+from plan.rollout_worlds import RolloutWorlds, rollout_processes
 from pregrasp.errors import ManifestError, SimulationError
 from pregrasp.feasibility.wrench_config import WrenchConfig
 from pregrasp.geometry.point_cloud import surface_points
@@ -306,7 +306,8 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
     t0 = time.perf_counter()
     tip_cfg = FingertipConfig.from_dict(pc.get("fingertip"))
     # started first: worker processes build their worlds while this one builds the graph
-    with RolloutWorlds(scene, tip_cfg, int(pc.get("rollout_worlds", 1)), int(pc.get("rollout_processes", 1))) as rw:
+    worlds = int(pc.get("rollout_worlds", 1))
+    with RolloutWorlds(scene, tip_cfg, worlds, rollout_processes(pc.get("rollout_processes", 1), worlds)) as rw:
         return _plan_scene(scene, models, params, seed, progress, rw, tip_cfg, t0)
 
 

@@ -5,11 +5,12 @@ velocities, not whatever else PhysX keeps; what that is was not traced): the sam
 in a world that ran other rollouts first, can end some millimetres elsewhere (measured on the
 food container: 5 of 30 random rollouts, up to 6 mm). Moving the bodies out of each other's
 reach and stepping once, or taking them out of the scene and back, before each rollout does not
-remove it (tried: 4 and 15 of 30 then differ). So a rollout's result is defined by the world it runs in and that world's history:
-rollout ``i`` of every batch runs in world ``i mod worlds``. A world's history is then the same
-whichever process holds it (tested: a world gives the same results alone in a process and after
-other worlds were built and run beside it), and the planner's result depends on ``worlds`` (a
-planning setting) but not on ``processes`` (how many cores simulate them).
+remove it (tried: 4 and 15 of 30 then differ). So a rollout's result is defined by the world it
+runs in and that world's history: rollout ``i`` of every batch runs in world ``i mod worlds``.
+A world's history is then the same whichever process holds it (tested: a world gives the same
+results alone in a process and after other worlds were built and run beside it), and the
+planner's result depends on ``worlds`` (a planning setting) but not on ``processes`` (how many
+cores simulate them).
 
 With ``processes`` > 1, worlds ``j`` with ``j mod processes`` = p > 0 live in worker process p,
 and a batch's rollouts run there while this process runs its own. The score function, the
@@ -23,6 +24,7 @@ process started, only SAPIEN and numpy.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import signal
 import sys
 import traceback
@@ -30,7 +32,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pregrasp.errors import SimulationError, StageError
+from pregrasp.errors import ManifestError, SimulationError, StageError
+
+
+def rollout_processes(setting, worlds: int, concurrent_plans: int = 1) -> int:
+    """How many processes simulate one plan's ``worlds`` rollout worlds (``plan.rollout_processes``):
+    an int >= 1 as given (at most ``worlds``), or ``"auto"``: this machine's CPUs shared among the
+    ``concurrent_plans`` plans that run at once, at least 1 and at most ``worlds``. The plan does
+    not depend on it."""
+    if setting == "auto":
+        n = (os.cpu_count() or 1) // max(1, int(concurrent_plans))
+    elif isinstance(setting, int) and not isinstance(setting, bool) and setting >= 1:
+        n = setting
+    else:
+        raise ManifestError(f"must be a whole number >= 1 or 'auto', got {setting!r}", field="plan.rollout_processes")
+    return max(1, min(int(n), max(1, int(worlds))))
+
+
+def with_rollout_processes(params: dict, concurrent_plans: int | None) -> dict:
+    """``params`` with ``plan.rollout_processes`` resolved (:func:`rollout_processes`) for a stage
+    that runs ``concurrent_plans`` plans at once (None: unknown, taken as one per CPU); a copy,
+    the input is left as it is."""
+    pc = dict(params["plan"])
+    pc["rollout_processes"] = rollout_processes(pc.get("rollout_processes", 1), int(pc.get("rollout_worlds", 1)),
+                                                concurrent_plans or os.cpu_count() or 1)
+    return {**params, "plan": pc}
 
 
 @dataclass(frozen=True)
@@ -167,4 +193,4 @@ class RolloutWorlds:
         self.close()
 
 
-__all__ = ["RolloutWorlds"]
+__all__ = ["RolloutWorlds", "rollout_processes", "with_rollout_processes"]

@@ -8,8 +8,9 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from plan.rollout_worlds import with_rollout_processes
 from pregrasp.errors import StageError
-from pregrasp.executor import Failure, make_executor
+from pregrasp.executor import Failure, concurrent_runs, make_executor
 from pregrasp.io.atomic_write import write_json
 from pregrasp.io.content_hash import params_hash
 
@@ -97,6 +98,8 @@ def _one(run: _Run) -> dict:
 def run_plan_stage(params: dict, out: Path, models_dir: Path, dataset_dir: Path) -> dict:
     pc = params["plan"]
     phash = plan_hash(params, models_dir)
+    executor = make_executor(params.get("executor"))
+    params = with_rollout_processes(params, concurrent_runs(executor, params.get("executor")))
     out = Path(out)
     runs, done = [], {}
     for scn in pc["scenarios"]:
@@ -111,7 +114,7 @@ def run_plan_stage(params: dict, out: Path, models_dir: Path, dataset_dir: Path)
                 except (OSError, json.JSONDecodeError):
                     pass
             runs.append(_Run(scn, int(seed), params, phash, str(out), str(models_dir), str(dataset_dir)))
-    results = make_executor(params.get("executor")).map(_one, runs, desc="plan runs")
+    results = executor.map(_one, runs, desc="plan runs")
     failed = {}
     for r, m in zip(runs, results):
         if isinstance(m, Failure):

@@ -117,5 +117,15 @@ def make_executor(cfg: dict | None = None) -> Executor:
     return BACKENDS[backend](cfg)
 
 
+def concurrent_runs(executor, cfg: dict | None) -> int | None:
+    """How many items ``executor`` (made from ``cfg``) runs at once: 1 for serial, the local
+    pool's workers, a Ray instance's CPUs; None where it cannot tell."""
+    for attr in ("workers", "num_cpus"):
+        if isinstance(getattr(executor, attr, None), int):
+            return getattr(executor, attr)
+    backend = (cfg or {}).get("backend", "local")
+    return 1 if backend == "serial" else (cfg or {}).get("workers")
+
+
 def failures(results: Iterable) -> list[Failure]:
     return [r for r in results if isinstance(r, Failure)]

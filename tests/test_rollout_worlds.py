@@ -88,3 +88,21 @@ def test_the_process_count_is_not_part_of_the_plan_hash(tmp_path):
     base = plan_hash(p, tmp_path)
     assert plan_hash({**p, "plan": {**p["plan"], "rollout_processes": 2}}, tmp_path) == base
     assert plan_hash({**p, "plan": {**p["plan"], "rollout_worlds": 3}}, tmp_path) != base
+
+
+def test_auto_shares_the_cpus_among_the_plans_run_at_once(monkeypatch):
+    import plan.rollout_worlds as rwm
+    from pregrasp.errors import ManifestError
+
+    monkeypatch.setattr(rwm.os, "cpu_count", lambda: 8)
+    assert rwm.rollout_processes("auto", 2) == 2  # one plan: as many as there are worlds
+    assert rwm.rollout_processes("auto", 2, concurrent_plans=8) == 1
+    assert rwm.rollout_processes("auto", 4, concurrent_plans=4) == 2
+    assert rwm.rollout_processes(3, 2) == 2 and rwm.rollout_processes(1, 2) == 1
+    p = {"plan": {"rollout_worlds": 2, "rollout_processes": "auto"}}
+    assert rwm.with_rollout_processes(p, 4)["plan"]["rollout_processes"] == 2
+    assert rwm.with_rollout_processes(p, None)["plan"]["rollout_processes"] == 1  # unknown: one per CPU
+    assert p["plan"]["rollout_processes"] == "auto"  # the input is left as it is
+    for bad in (0, "two", 1.5, True):
+        with pytest.raises(ManifestError, match="plan.rollout_processes"):
+            rwm.rollout_processes(bad, 2)
