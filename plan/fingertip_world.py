@@ -84,6 +84,10 @@ class FingertipWorld:
         self._tip_offsets = [4 * (_BODY_FLOATS * next(j for j, d in enumerate(dyn) if d is b) + 4)
                              for b in self.bodies]  # byte offset of each tip's position, then velocity
         self.last_forces = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
+        self._boxes = box_arrays(scene.boxes)
+        import sapien
+
+        self._Pose = sapien.Pose
         # the collision parts as half-spaces (rows n, d with n.x + d <= 0 inside; object frame)
         self._planes = [ConvexHull(np.asarray(v, float)).equations for v, _ in scene.obj.parts]
         self.initial = self.sim.pack(canonical=True)
@@ -106,7 +110,7 @@ class FingertipWorld:
     def environment_overlap(self, i: int) -> float:
         """How deep (m) fingertip ``i``'s sphere reaches into the scene's deepest box (<= 0: clear)."""
         c = np.asarray(self.bodies[i].entity_pose.p, float)[None]
-        return float(self.tip.radius_m - box_distance(c, *box_arrays(self.scene_def.boxes))[0])
+        return float(self.tip.radius_m - box_distance(c, *self._boxes)[0])
 
     def place(self, i: int, point_w: np.ndarray, normal_w: np.ndarray) -> None:
         """Put fingertip ``i`` on the surface point, at rest, touching from outside.
@@ -124,12 +128,20 @@ class FingertipWorld:
             if gap >= PLACE_CLEARANCE_M * 0.5:
                 break
             c = c + (PLACE_CLEARANCE_M - gap) * n
-        self.sim.set_object_pose(FINGERS[i], _pose(c))
-        self.sim.set_object_velocity(FINGERS[i])
+        self._put(i, c)
 
     def park(self, i: int) -> None:
-        self.sim.set_object_pose(FINGERS[i], _pose(PARK[i]))
-        self.sim.set_object_velocity(FINGERS[i])
+        self._put(i, PARK[i])
+
+    def _put(self, i: int, centre) -> None:
+        """Fingertip ``i``'s centre at ``centre`` (3,) world, at rest. A tip never turns (its
+        rotation is locked), so its pose is the translation alone, built here directly: the
+        general matrix check of :func:`~pregrasp.sim.sapien_pose.sapien_pose` took most of a
+        placement's time (measured: 80-300 us a call against 10 us), for the same pose."""
+        b = self.bodies[i]
+        b.entity.pose = self._Pose(p=np.asarray(centre, np.float32))
+        b.set_linear_velocity(_ZERO3)
+        b.set_angular_velocity(_ZERO3)
 
     def step(self, targets, active) -> None:
         """One physics step with the PD-like push of the active fingertips towards ``targets``
