@@ -137,7 +137,7 @@ class FingertipWorld:
         """Fingertip ``i``'s centre at ``centre`` (3,) world, at rest. A tip never turns (its
         rotation is locked), so its pose is the translation alone, built here directly: the
         general matrix check of :func:`~pregrasp.sim.sapien_pose.sapien_pose` took most of a
-        placement's time (measured: 80-300 us a call against 10 us), for the same pose."""
+        placement's time (measured on a busy machine: 305 us a call against 10 us), for the same pose."""
         b = self.bodies[i]
         b.entity.pose = self._Pose(p=np.asarray(centre, np.float32))
         b.set_linear_velocity(_ZERO3)
