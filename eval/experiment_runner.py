@@ -24,7 +24,7 @@ import copy
 import json
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from eval.run_timing import RUN_SUMMARY, now_iso, read_run_summary, run_record
@@ -161,8 +161,6 @@ def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models
     ``run_fn`` must be picklable for the process executor and write ``job.out_dir/metrics.json``
     with ``job.extra`` merged in. Raises StageError after the summary when a run failed."""
     started, t0 = now_iso(), time.perf_counter()
-    executor = make_executor(params.get("executor"))
-    params = with_rollout_processes(params, concurrent_runs(executor, params.get("executor")))
     jobs = expand(manifest, params, out, models, dataset, seeds, rows, cells, budget_paths)
     done = {j.out_dir: m for j in jobs if (m := finished(j)) is not None}
     have = twins(out)
@@ -173,6 +171,9 @@ def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models
             done[j.out_dir] = reuse(j, twin, Path(out))
             reused.add(j.out_dir)
     todo = [j for j in jobs if j.out_dir not in done]
+    executor = make_executor(params.get("executor"))
+    at_once = concurrent_runs(executor, params.get("executor"), len(todo))
+    todo = [replace(j, params=with_rollout_processes(j.params, at_once)) for j in todo]
     results = executor.map(run_fn, todo, desc=f"{manifest.id} runs")
     failed = {}
     for j, m in zip(todo, results):

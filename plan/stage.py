@@ -5,7 +5,7 @@ the current plan hash is kept (resume after an interruption loses no finished ru
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from plan.rollout_worlds import with_rollout_processes
@@ -98,8 +98,6 @@ def _one(run: _Run) -> dict:
 def run_plan_stage(params: dict, out: Path, models_dir: Path, dataset_dir: Path) -> dict:
     pc = params["plan"]
     phash = plan_hash(params, models_dir)
-    executor = make_executor(params.get("executor"))
-    params = with_rollout_processes(params, concurrent_runs(executor, params.get("executor")))
     out = Path(out)
     runs, done = [], {}
     for scn in pc["scenarios"]:
@@ -114,6 +112,9 @@ def run_plan_stage(params: dict, out: Path, models_dir: Path, dataset_dir: Path)
                 except (OSError, json.JSONDecodeError):
                     pass
             runs.append(_Run(scn, int(seed), params, phash, str(out), str(models_dir), str(dataset_dir)))
+    executor = make_executor(params.get("executor"))
+    at_once = concurrent_runs(executor, params.get("executor"), len(runs))
+    runs = [replace(r, params=with_rollout_processes(r.params, at_once)) for r in runs]
     results = executor.map(_one, runs, desc="plan runs")
     failed = {}
     for r, m in zip(runs, results):

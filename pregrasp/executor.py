@@ -117,14 +117,19 @@ def make_executor(cfg: dict | None = None) -> Executor:
     return BACKENDS[backend](cfg)
 
 
-def concurrent_runs(executor, cfg: dict | None) -> int | None:
+def concurrent_runs(executor, cfg: dict | None, items: int | None = None) -> int | None:
     """How many items ``executor`` (made from ``cfg``) runs at once: 1 for serial, the local
-    pool's workers, a Ray instance's CPUs; None where it cannot tell."""
+    pool's workers, a Ray instance's CPUs, and no more than ``items`` when given; None where it
+    cannot tell."""
+    n = None
     for attr in ("workers", "num_cpus"):
         if isinstance(getattr(executor, attr, None), int):
-            return getattr(executor, attr)
-    backend = (cfg or {}).get("backend", "local")
-    return 1 if backend == "serial" else (cfg or {}).get("workers")
+            n = getattr(executor, attr)
+            break
+    else:
+        backend = (cfg or {}).get("backend", "local")
+        n = 1 if backend == "serial" else (cfg or {}).get("workers")
+    return n if n is None or items is None else max(1, min(int(n), int(items)))
 
 
 def failures(results: Iterable) -> list[Failure]:

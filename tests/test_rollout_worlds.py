@@ -106,3 +106,12 @@ def test_auto_shares_the_cpus_among_the_plans_run_at_once(monkeypatch):
     for bad in (0, "two", 1.5, True):
         with pytest.raises(ManifestError, match="plan.rollout_processes"):
             rwm.rollout_processes(bad, 2)
+
+
+def test_a_stage_counts_no_more_plans_at_once_than_it_has_runs():
+    from pregrasp.executor import concurrent_runs, make_executor
+
+    local = make_executor({"backend": "local", "workers": 2})
+    assert concurrent_runs(local, {"workers": 2}) == 2
+    assert concurrent_runs(local, {"workers": 2}, items=1) == 1  # a single run has the machine to itself
+    assert concurrent_runs(make_executor({"backend": "serial"}), {"backend": "serial"}, items=16) == 1
