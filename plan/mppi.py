@@ -31,9 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plan.rollout import MODE_ACTIVE, Controls, PathSimulator, repair_modes
+from plan.rollout import MODE_ACTIVE, Controls, PathSimulator, repair_modes, run_or_none
 from pregrasp.config_dict import config_from_dict
-from pregrasp.errors import SimulationError
 
 
 @dataclass(frozen=True)
@@ -101,15 +100,6 @@ EXPLODED_COST = 100.0
 gets no weight, and one bad sample of the noise no longer ends the whole plan."""
 
 
-def _run(sim: PathSimulator, c: Controls):
-    """The rollout of ``c``, or None when its simulation exploded (the next rollout restores the
-    saved initial state, so nothing carries over)."""
-    try:
-        return sim.run(c)
-    except SimulationError:
-        return None
-
-
 def drag_noise(rng: np.random.Generator, samples: int, stages: int, knots: int, std_m: float) -> np.ndarray:
     """Ramped drags (samples, stages, 2, knots, 3) metres: per sample, stage and finger one offset
     ~ N(0, std_m^2 I) scaled by k / (knots - 1) at knot k: none at the stage's first knot, all of it
@@ -130,7 +120,7 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
     :meth:`plan.rollout_worlds.RolloutWorlds.run`; None: one after the other in ``sim``."""
     if run_many is None:
         def run_many(cs):
-            return [_run(sim, c) for c in cs]
+            return [run_or_none(sim, c) for c in cs]
     N = len(sim.pairs)
     T0 = scene.object_pose
     inward = np.stack([[-(T0[:3, :3] @ sim.tri_normals[sim.pairs[i, f]]) for f in (0, 1)] for i in range(N)])

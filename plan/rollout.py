@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 
 from plan.contact_graph import triangle_normals
 from plan.fingertip_world import contact_summary
+from pregrasp.errors import SimulationError
 from train.cvae import INVALID_TOKEN
 
 MODE_ACTIVE = np.array([[True, False], [False, True], [True, True]])
@@ -202,3 +203,12 @@ class PathSimulator:
         if record:
             out.record = {k: np.asarray(v) for k, v in rec.items()}
         return out
+
+
+def run_or_none(sim: PathSimulator, c: Controls) -> Rollout | None:
+    """``sim.run(c)``, or None when its simulation exploded (:class:`SimulationError`): the next
+    rollout restores the saved initial state, so nothing carries over."""
+    try:
+        return sim.run(c)
+    except SimulationError:
+        return None

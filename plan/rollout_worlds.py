@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pregrasp.errors import ManifestError, SimulationError, StageError
+from pregrasp.errors import ManifestError, StageError
 
 
 def rollout_processes(setting, worlds: int, concurrent_plans: int = 1) -> int:
@@ -76,13 +76,9 @@ def _simulators(worlds: dict, path: _Path) -> dict:
 
 def _run_batch(sims: dict, n_worlds: int, batch: list) -> list:
     """[(i, Rollout or None)] for the (i, controls) of ``batch`` (None: the simulation exploded)."""
-    out = []
-    for i, c in batch:
-        try:
-            out.append((i, sims[i % n_worlds].run(c)))
-        except SimulationError:
-            out.append((i, None))
-    return out
+    from plan.rollout import run_or_none
+
+    return [(i, run_or_none(sims[i % n_worlds], c)) for i, c in batch]
 
 
 def _serve(conn, parent_end, scene, tip_cfg, world_ids: list[int], n_worlds: int) -> None:
