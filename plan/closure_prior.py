@@ -128,9 +128,11 @@ def _projected(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.nd
     return c, n, ok_space, ok_reach
 
 
-def _any_three_closure(c: np.ndarray, n: np.ndarray, active: np.ndarray, todo: np.ndarray, wcfg) -> np.ndarray:
+def _any_three_closure(c: np.ndarray, n: np.ndarray, todo: np.ndarray, active: np.ndarray, wcfg) -> np.ndarray:
     """(C,) bool: some three of the ``active`` fingers of contacts ``c``/normals ``n`` (C, 5, 3) are in
-    wrench closure, tested only on the rows where ``todo`` (C,) holds (False elsewhere)."""
+    wrench closure, tested only on the rows where ``todo`` (C,) holds (False elsewhere). Each row
+    on its own (tested: the same verdicts in chunks), so :func:`_verdicts` may cut the rows among
+    processes."""
     ok = np.zeros(len(c), bool)
     trios = list(combinations(np.flatnonzero(active).tolist(), 3))
     rows0 = np.flatnonzero(todo)
@@ -162,14 +164,39 @@ def closure_checks(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: n
     return _verdicts(tips.shape[1], active, wcfg, True, *_projected(tips, active, pts, nrm, tree, reach, clear))
 
 
+def local_split(fn, rows: tuple, shared: tuple = (), min_rows: int = 0) -> np.ndarray:
+    """``fn(*rows, *shared)`` in this process: the default ``split`` of :class:`ClosurePrior` (the
+    planner's is :meth:`plan.rollout_worlds.RolloutWorlds.split_rows`, with the same signature)."""
+    return fn(*rows, *shared)
+
+
+SPLIT_MIN_ROWS = 256
+"""Fewer completions than this are tested in one process (an MPPI iteration asks about some 800;
+measured on 400 of a contact graph's: 51 ms in one process, 40 ms dealt out over two)."""
+SPLIT_MIN_POSES = 8
+"""Fewer poses than this get their clear masks in one process."""
+
+
+def clear_masks(poses: np.ndarray, pts: np.ndarray, nrm: np.ndarray, boxes, rule: str) -> np.ndarray:
+    """(P, M) bool: the surface samples ``pts``/``nrm`` (M, 3) object frame a pad may press with the
+    object at each pose (P, 4, 4) among ``boxes`` (:func:`~datagen.surface_projection.pressable`
+    under ``rule``)."""
+    out = np.empty((len(poses), len(pts)), bool)
+    for i, T in enumerate(poses):
+        out[i] = pressable(pts @ T[:3, :3].T + T[:3, 3], nrm @ T[:3, :3].T, boxes, rule)
+    return out
+
+
 def _verdicts(S: int, active: np.ndarray, wcfg, checks: bool, c: np.ndarray, n: np.ndarray, ok_space: np.ndarray,
-              ok_reach: np.ndarray) -> np.ndarray:
+              ok_reach: np.ndarray, split=local_split) -> np.ndarray:
     """:func:`closure_rate` (B,) or, with ``checks``, :func:`closure_checks` (B, S, 3) of B S
-    projected completions (:func:`_projected`'s output, S per condition)."""
+    projected completions (:func:`_projected`'s output, S per condition); the closure tests cut
+    among processes by ``split`` (see :func:`local_split`)."""
+    todo = np.ones(len(c), bool) if checks else ok_space & ok_reach
+    ok_wrench = split(_any_three_closure, (c, n, todo), (active, wcfg), min_rows=SPLIT_MIN_ROWS)
     if checks:
-        ok_wrench = _any_three_closure(c, n, active, np.ones(len(c), bool), wcfg)
         return np.stack([ok_space, ok_reach, ok_wrench], -1).reshape(-1, S, 3)
-    return _any_three_closure(c, n, active, ok_space & ok_reach, wcfg).reshape(-1, S).mean(1)
+    return ok_wrench.reshape(-1, S).mean(1)
 
 
 class ClosurePrior:
@@ -179,7 +206,9 @@ class ClosurePrior:
 
     def __init__(self, cvae: dict, cloud: np.ndarray, points: np.ndarray, normals: np.ndarray, wcfg,
                  samples: int = 4, seed: int = 0, boxes=(), contact_rule: str = "distance",
-                 reach: np.ndarray | None = None, laplace: bool = False):
+                 reach: np.ndarray | None = None, laplace: bool = False, split=local_split):
+        self.split = split
+        """How the closure tests of a call are computed (:func:`local_split`: here)."""
         self.cvae, self.cloud, self.wcfg = cvae, np.asarray(cloud, np.float32), wcfg
         self.laplace = bool(laplace)
         self.pts, self.nrm = np.asarray(points, float), np.asarray(normals, float)
@@ -231,7 +260,8 @@ class ClosurePrior:
             poses = np.broadcast_to(np.asarray(poses, float), (len(conds), 4, 4))
             upose, pose_of = np.unique(poses.reshape(len(conds), 16), axis=0, return_inverse=True)
             pose_of = pose_of.reshape(-1)
-            clears = [self._clear(T) for T in upose.reshape(-1, 4, 4)]
+            clears = list(self.split(clear_masks, (upose.reshape(-1, 4, 4),),
+                                     (self.pts, self.nrm, self.boxes, self.contact_rule), min_rows=SPLIT_MIN_POSES))
         for active, members in groups.items():
             act = np.array(active)
             of_mask = np.isin(inv, members)
@@ -244,7 +274,7 @@ class ClosurePrior:
             if not parts:
                 continue
             rows, *projected = (np.concatenate(x) for x in zip(*parts))
-            out[rows] = _verdicts(self.samples, act, self.wcfg, checks, *projected)
+            out[rows] = _verdicts(self.samples, act, self.wcfg, checks, *projected, split=self.split)
         return out
 
     def completions(self, conds: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -266,9 +296,6 @@ class ClosurePrior:
             groups[key] = np.concatenate([groups.get(key, np.zeros(0, int)), rows])
         return tips, groups
 
-    def _clear(self, T: np.ndarray) -> np.ndarray:
-        """(M,) bool: the surface samples a pad may press with the object at pose T (4, 4)."""
-        return pressable(self.pts @ T[:3, :3].T + T[:3, 3], self.nrm @ T[:3, :3].T, self.boxes, self.contact_rule)
 
 
 __all__ = ["ClosurePrior", "ClosurePriorConfig", "closure_checks", "closure_rate", "finger_reach",

@@ -67,19 +67,19 @@ def rollout_costs(rollouts, score_fn, scene, cfg: MppiConfig) -> np.ndarray:
     on the pose only; the first stage of every rollout starts at the scene's initial pose)."""
     obj = scene.obj
     bp, bh = scene.box_poses, scene.box_half_extents
-    clouds, which, conds, poses, owner = [], [], [], [], []
+    distinct, which, conds, poses, owner = [], [], [], [], []
     seen: dict[bytes, int] = {}  # pose -> its cloud: every rollout starts its first stage at the same pose
     for r_i, r in enumerate(rollouts):
         for T, c in [*zip(r.stage_poses, r.stage_contacts), (r.final_pose, r.final_contacts)]:
             key = np.ascontiguousarray(T, dtype=np.float64).tobytes()
             if key not in seen:
-                seen[key] = len(clouds)
-                clouds.append(score_fn.cloud(obj.points, T, bp, bh))
+                seen[key] = len(distinct)
+                distinct.append(T)
             which.append(seen[key])
             conds.append(c.reshape(6))
             poses.append(T)
             owner.append(r_i)
-    feat = score_fn.features(np.stack(clouds))[np.asarray(which)]
+    feat = score_fn.features(score_fn.clouds(obj.points, np.stack(distinct), bp, bh))[np.asarray(which)]
     s = score_fn.scores(feat, np.stack(conds), poses=np.stack(poses))
     owner = np.asarray(owner)
     mean = np.array([s[owner == i].mean() for i in range(len(rollouts))])

@@ -26,6 +26,7 @@ from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
 from plan.rollout import BLOCKED_OVERLAP_M, MODE_NAMES, PathSimulator
 from plan.rollout_worlds import RolloutWorlds, rollout_processes
+from plan.score_function import NET
 from pregrasp.errors import ManifestError, SimulationError
 from pregrasp.feasibility.wrench_config import WrenchConfig
 from pregrasp.geometry.point_cloud import surface_points
@@ -206,18 +207,21 @@ def scene_graph(scene, sf, top_percent: float, seed: int, tip_radius_m: float | 
     return tri, build_graph(tri, s_c, s_n, top_percent)
 
 
-def scene_score(scene, models: Models, params: dict, seed: int):
+def scene_score(scene, models: Models, params: dict, seed: int, split=None):
     """The score function the planner ranks by in ``scene``: f_theta, times the closure prior of
-    the scene's object when ``plan.closure_prior.enabled`` (:mod:`plan.closure_prior`)."""
-    prior = scene_prior(scene, models.cvae, models.cloud_points, models.reach, params, seed)
-    return models.score if prior is None else models.score.with_prior(prior)
+    the scene's object when ``plan.closure_prior.enabled`` (:mod:`plan.closure_prior`), whose
+    closure tests ``split`` cuts among processes (None: all here; see
+    :func:`plan.closure_prior.local_split`)."""
+    prior = scene_prior(scene, models.cvae, models.cloud_points, models.reach, params, seed, split=split)
+    return models.score.with_prior(prior, split)
 
 
-def scene_prior(scene, cvae: dict, cloud_points: int, reach, params: dict, seed: int, force: bool = False):
+def scene_prior(scene, cvae: dict, cloud_points: int, reach, params: dict, seed: int, force: bool = False,
+                split=None):
     """The closure prior (:class:`plan.closure_prior.ClosurePrior`) of the scene's object as
     ``plan.closure_prior`` configures it, or None when it is disabled (and not ``force``d);
     ``reach`` (5, 5) metres from :func:`plan.closure_prior.finger_reach`."""
-    from plan.closure_prior import ClosurePrior, ClosurePriorConfig
+    from plan.closure_prior import ClosurePrior, ClosurePriorConfig, local_split
 
     cfg = ClosurePriorConfig.from_dict(params["plan"].get("closure_prior"))
     if not (cfg.enabled or force):
@@ -232,7 +236,7 @@ def scene_prior(scene, cvae: dict, cloud_points: int, reach, params: dict, seed:
     return ClosurePrior(cvae, cloud, pts, nrm, wcfg, cfg.samples, seed,
                         boxes=scene.boxes if cfg.exposed else (),
                         contact_rule=str(params["plan"].get("contact_rule", "distance")),
-                        reach=reach if cfg.reach else None, laplace=cfg.laplace)
+                        reach=reach if cfg.reach else None, laplace=cfg.laplace, split=split or local_split)
 
 
 SELECTION_SEED_OFFSET = 7919
@@ -307,7 +311,8 @@ def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) ->
     tip_cfg = FingertipConfig.from_dict(pc.get("fingertip"))
     # started first: worker processes build their worlds while this one builds the graph
     worlds = int(pc.get("rollout_worlds", 1))
-    with RolloutWorlds(scene, tip_cfg, worlds, rollout_processes(pc.get("rollout_processes", 1), worlds)) as rw:
+    with RolloutWorlds(scene, tip_cfg, worlds, rollout_processes(pc.get("rollout_processes", 1), worlds),
+                       keep={NET: models.score.model.net}) as rw:
         return _plan_scene(scene, models, params, seed, progress, rw, tip_cfg, t0)
 
 
@@ -315,7 +320,7 @@ def _plan_scene(scene, models: Models, params: dict, seed: int, progress, rw: Ro
                 t0: float) -> PlanResult:
     pc = params["plan"]
     rng = np.random.default_rng(seed)
-    sf = scene_score(scene, models, params, seed)
+    sf = scene_score(scene, models, params, seed, split=rw.split_rows)  # the idle worker tests closures too
     tri, g = scene_graph(scene, sf, float(pc["top_percent"]), seed, graph_tip_radius(pc))
     paths = best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]), bool(pc.get("distinct_ends", False)))
     t_graph = time.perf_counter() - t0

@@ -60,6 +60,19 @@ def with_rollout_processes(params: dict, concurrent_plans: int | None) -> dict:
 
 
 @dataclass(frozen=True)
+class Kept:
+    """In the ``shared`` arguments of :meth:`RolloutWorlds.split_rows`: the object kept under
+    ``name`` (``RolloutWorlds(..., keep=)``), in every process its own copy, so that a large
+    object (a network) is not sent with every call."""
+
+    name: str
+
+
+def _resolve(shared: tuple, kept: dict) -> tuple:
+    return tuple(kept[a.name] if isinstance(a, Kept) else a for a in shared)
+
+
+@dataclass(frozen=True)
 class _Path:
     triangles: np.ndarray
     pairs: np.ndarray
@@ -81,14 +94,17 @@ def _run_batch(sims: dict, n_worlds: int, batch: list) -> list:
     return [(i, run_or_none(sims[i % n_worlds], c)) for i, c in batch]
 
 
-def _serve(conn, parent_end, scene, tip_cfg, world_ids: list[int], n_worlds: int) -> None:
-    """A worker process: builds its worlds, then answers ``("path", _Path)``, ``("run", batch)``
-    and ``("close",)`` until told to close or the parent goes away (its end of the pipe, which a
-    forked worker inherits, is closed here so that the parent's exit reads as end of file)."""
+def _serve(conn, parent_end, scene, tip_cfg, world_ids: list[int], n_worlds: int, kept: dict) -> None:
+    """A worker process: builds its worlds, then answers ``("path", _Path)``, ``("run", batch)``,
+    ``("call", fn, args)`` and ``("close",)`` until told to close or the parent goes away (its end
+    of the pipe, which a forked worker inherits, is closed here so that the parent's exit reads as
+    end of file)."""
     from plan.fingertip_world import FingertipWorld
 
     parent_end.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it closes the workers
+    if "torch" in sys.modules:  # one thread, as a forked data-loader worker runs it (its pool was the parent's)
+        sys.modules["torch"].set_num_threads(1)
     try:
         worlds = {j: FingertipWorld(scene, tip_cfg) for j in world_ids}
         sims: dict = {}
@@ -99,6 +115,9 @@ def _serve(conn, parent_end, scene, tip_cfg, world_ids: list[int], n_worlds: int
                 return
             if msg[0] == "path":
                 sims = _simulators(worlds, msg[1])
+                continue
+            if msg[0] == "call":
+                conn.send(("done", msg[1](*msg[2], *_resolve(msg[3], kept))))
                 continue
             conn.send(("done", _run_batch(sims, n_worlds, msg[1])))
     except EOFError:  # the parent is gone
@@ -111,19 +130,22 @@ class RolloutWorlds:
     """``worlds`` fingertip worlds of ``scene`` over ``processes`` processes (this one included).
 
     Use as a context manager (the workers are closed on exit). :meth:`set_path` before
-    :meth:`run`; :meth:`run` returns the rollouts in the order of the controls given."""
+    :meth:`run`; :meth:`run` returns the rollouts in the order of the controls given. ``keep``:
+    objects :meth:`split_rows` may name (:class:`Kept`), handed to the workers once, at their start."""
 
-    def __init__(self, scene, tip_cfg, worlds: int = 1, processes: int = 1):
+    def __init__(self, scene, tip_cfg, worlds: int = 1, processes: int = 1, keep: dict | None = None):
         from plan.fingertip_world import FingertipWorld
 
         self.n_worlds = max(1, int(worlds))
         self.n_proc = min(max(1, int(processes)), self.n_worlds)
         self._conns, self._procs = [], []
+        self.kept = dict(keep or {})
         ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
         for p in range(1, self.n_proc):  # started first: they build their worlds while this one works
             ids = [j for j in range(self.n_worlds) if j % self.n_proc == p]
             a, b = ctx.Pipe()
-            proc = ctx.Process(target=_serve, args=(b, a, scene, tip_cfg, ids, self.n_worlds), daemon=True)
+            proc = ctx.Process(target=_serve, args=(b, a, scene, tip_cfg, ids, self.n_worlds, self.kept),
+                               daemon=True)
             proc.start()
             b.close()
             self._conns.append(a)
@@ -141,13 +163,17 @@ class RolloutWorlds:
             raise StageError(f"a rollout worker failed:\n{payload}")
         return payload
 
-    def set_path(self, triangles: np.ndarray, pairs: np.ndarray, steps_per_stage: int, settle_steps: int = 0):
-        """Simulate along this path from now on; returns the first world's simulator (for
-        everything MPPI asks besides the rollouts: the path's triangles and normals)."""
+    def _await_ready(self) -> None:
+        """Wait for the workers' first answer, that their worlds are built."""
         if not self._ready:
             for c in self._conns:
                 self._recv(c)
             self._ready = True
+
+    def set_path(self, triangles: np.ndarray, pairs: np.ndarray, steps_per_stage: int, settle_steps: int = 0):
+        """Simulate along this path from now on; returns the first world's simulator (for
+        everything MPPI asks besides the rollouts: the path's triangles and normals)."""
+        self._await_ready()
         path = _Path(np.asarray(triangles), np.asarray(pairs), int(steps_per_stage), int(settle_steps))
         for c in self._conns:
             c.send(("path", path))
@@ -170,6 +196,32 @@ class RolloutWorlds:
                 out[i] = r
         return out
 
+    def split_rows(self, fn, rows: tuple, shared: tuple = (), min_rows: int = 0) -> np.ndarray:
+        """``fn(*rows, *shared)`` with the arrays of ``rows`` (equal length along axis 0) dealt out
+        among the processes, row ``r`` to process ``r mod processes``; this process computes its
+        share while the workers compute theirs, and the shares' results (arrays along axis 0) are
+        put back in row order. The same as one call wherever ``fn`` treats each row on its own (the
+        caller's promise), and one call when there are fewer than ``min_rows`` rows or one process.
+        Dealt rather than cut in blocks: the rows that cost most (a contact graph's closure tests
+        that reach the LP) cluster, and contiguous halves left one process waiting.
+
+        ``fn`` must be a module-level function (it is sent by reference); the shares travel
+        pickled through a pipe, ``shared`` too, but for its :class:`Kept` names. A worker runs torch
+        on one thread."""
+        n = len(rows[0]) if rows else 0
+        P = self.n_proc
+        if P == 1 or n < max(int(min_rows), 2):
+            return fn(*rows, *_resolve(tuple(shared), self.kept))
+        self._await_ready()
+        for p, conn in enumerate(self._conns, start=1):
+            conn.send(("call", fn, tuple(np.ascontiguousarray(r[p::P]) for r in rows), tuple(shared)))
+        mine = fn(*(r[0::P] for r in rows), *_resolve(tuple(shared), self.kept))
+        out = np.empty((n, *mine.shape[1:]), mine.dtype)
+        out[0::P] = mine
+        for p, conn in enumerate(self._conns, start=1):
+            out[p::P] = self._recv(conn)
+        return out
+
     def close(self) -> None:
         for c in self._conns:
             try:
@@ -189,4 +241,4 @@ class RolloutWorlds:
         self.close()
 
 
-__all__ = ["RolloutWorlds", "rollout_processes", "with_rollout_processes"]
+__all__ = ["Kept", "RolloutWorlds", "rollout_processes", "with_rollout_processes"]

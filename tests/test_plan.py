@@ -383,8 +383,8 @@ def test_mppi_cost_charges_lost_stages_and_final_speed():
     from plan.rollout import Rollout
 
     class Fn:
-        def cloud(self, pts, T, bp, bh):
-            return np.zeros((4, 4))
+        def clouds(self, pts, poses, bp, bh):
+            return np.zeros((len(poses), 4, 4))
 
         def features(self, clouds):
             return torch.zeros(len(clouds), 2)
@@ -415,8 +415,8 @@ def test_mppi_cost_encodes_each_distinct_pose_once_with_the_same_costs():
     class Fn:
         encoded = 0
 
-        def cloud(self, pts, T, bp, bh):
-            return np.full((4, 4), T[0, 3])
+        def clouds(self, pts, poses, bp, bh):
+            return np.stack([np.full((4, 4), T[0, 3]) for T in poses])
 
         def features(self, clouds):
             Fn.encoded += len(clouds)

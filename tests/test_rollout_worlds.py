@@ -115,3 +115,59 @@ def test_a_stage_counts_no_more_plans_at_once_than_it_has_runs():
     assert concurrent_runs(local, {"workers": 2}) == 2
     assert concurrent_runs(local, {"workers": 2}, items=1) == 1  # a single run has the machine to itself
     assert concurrent_runs(make_executor({"backend": "serial"}), {"backend": "serial"}, items=16) == 1
+
+
+def _dealt(x, scale):
+    return x * scale
+
+
+def test_work_dealt_to_the_workers_comes_back_in_row_order(scene):
+    """Rows dealt out (row r to process r mod 2) come back in order, the same as one call here;
+    a :class:`Kept` name is the kept object in each process."""
+    from plan.fingertip_world import FingertipConfig
+    from plan.rollout_worlds import Kept
+
+    x = np.arange(21.0).reshape(7, 3)
+    with RolloutWorlds(scene, FingertipConfig(), worlds=2, processes=2, keep={"scale": 3.0}) as rw:
+        assert np.array_equal(rw.split_rows(_dealt, (x,), (Kept("scale"),)), x * 3.0)
+        assert np.array_equal(rw.split_rows(_dealt, (x[:1],), (2.0,)), x[:1] * 2.0)  # too few to deal
+
+
+def test_the_planners_shared_work_gives_the_same_bits_in_two_processes(scene):
+    """The score function's clouds and encodings, and the closure prior's clear masks and
+    closure tests, dealt out over a worker: bit for bit what one process computes."""
+    import torch
+
+    from plan.closure_prior import ClosurePrior, local_split
+    from plan.fingertip_world import FingertipConfig
+    from plan.score_function import NET, ScoreFunction
+    from pregrasp.feasibility.wrench_config import WrenchConfig
+    from train.lit_score import LitScore
+
+    torch.manual_seed(0)
+    tc = PARAMS["train"]
+    model = LitScore(encoder=tc["encoder"], hidden=[16], variant="full", lr=1e-3, params_hash="t",
+                     local=tc["score"].get("local"))
+    rng = np.random.default_rng(0)
+    poses = np.repeat(scene.object_pose[None], 12, 0)
+    poses[:, :3, 3] += rng.normal(0, 0.01, (12, 3))
+    pts = scene.obj.points
+    nrm = rng.normal(size=pts.shape)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    tips = pts[rng.integers(len(pts), size=(300, 5))]
+    here = ScoreFunction(model, 64)
+    cl = here.clouds(pts, poses, scene.box_poses, scene.box_half_extents)
+    prior = ClosurePrior({}, pts, pts, nrm, WrenchConfig(), boxes=scene.boxes)
+    with RolloutWorlds(scene, FingertipConfig(), worlds=2, processes=2, keep={NET: model.net}) as rw:
+        dealt = ScoreFunction(model, 64, split=rw.split_rows)
+        assert np.array_equal(dealt.clouds(pts, poses, scene.box_poses, scene.box_half_extents), cl)
+        assert torch.equal(dealt.features(cl), here.features(cl))
+        from plan.closure_prior import SPLIT_MIN_ROWS, _any_three_closure, clear_masks
+
+        args = (prior.pts, prior.nrm, prior.boxes, "distance")
+        assert np.array_equal(rw.split_rows(clear_masks, (poses,), args), local_split(clear_masks, (poses,), args))
+        todo = rng.random(len(tips)) < 0.8
+        rows = (tips, nrm[rng.integers(len(pts), size=(300, 5))], todo)
+        shared = (np.ones(5, bool), WrenchConfig())
+        assert len(tips) >= SPLIT_MIN_ROWS
+        assert np.array_equal(rw.split_rows(_any_three_closure, rows, shared), _any_three_closure(*rows, *shared))
