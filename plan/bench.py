@@ -19,7 +19,13 @@ def rollout_ratio(scene, params: dict, n_rollouts: int = 20) -> dict:
     costs about 5 us (measured: 207k steps/s on the spice rack against 57k with the bodies awake),
     while a rollout pushes its bodies every step and never lets them sleep. So ``ratio`` compares
     with bare steps of the bodies kept awake (sleep threshold 0), the rollout's own state;
-    ``ratio_vs_sleeping`` keeps the comparison with the scene left to sleep."""
+    ``ratio_vs_sleeping`` keeps the comparison with the scene left to sleep.
+
+    ``physx_share``: the fraction of a rollout's time spent in PhysX's step (timed inside a second
+    run of the same rollouts), and ``rollout_physx_us`` that step's mean cost. It is not the bare
+    step's: while the fingers slide and push, PhysX does more per step than with them resting
+    on the object (measured on the food container: about 50 us inside rollouts against 25 us
+    for the bare steps), so the ratio stays below the share even with no Python at all."""
     from plan.fingertip_world import FingertipConfig, FingertipWorld
     from plan.rollout import Controls, PathSimulator
 
@@ -47,6 +53,22 @@ def rollout_ratio(scene, params: dict, n_rollouts: int = 20) -> dict:
             bare()
         return time.perf_counter() - t
 
+    # the same rollouts again, PhysX's step timed inside them: what the step costs in a rollout,
+    # where the fingers move over the object, against the bare steps below, where they rest on it
+    physx, spent = world._physx_step, [0.0]
+
+    def timed_step():
+        t = time.perf_counter()
+        physx()
+        spent[0] += time.perf_counter() - t
+
+    world._physx_step = timed_step
+    t = time.perf_counter()
+    for c in ctrls:
+        sim.run(c)
+    t_timed = time.perf_counter() - t
+    world._physx_step = physx
+
     t_sleeping = bare_steps()
     bodies = [world.obj_body, *world.bodies]
     thresholds = [b.get_sleep_threshold() for b in bodies]
@@ -59,7 +81,8 @@ def rollout_ratio(scene, params: dict, n_rollouts: int = 20) -> dict:
     roll = n_steps / t_roll
     return {"rollout_steps_per_s": roll, "raw_steps_per_s": n_steps / t_awake,
             "raw_sleeping_steps_per_s": n_steps / t_sleeping, "ratio": roll / (n_steps / t_awake),
-            "ratio_vs_sleeping": roll / (n_steps / t_sleeping)}
+            "ratio_vs_sleeping": roll / (n_steps / t_sleeping),
+            "physx_share": spent[0] / t_timed, "rollout_physx_us": 1e6 * spent[0] / n_steps}
 
 
 def _bench(args) -> int:
@@ -88,12 +111,14 @@ def _bench(args) -> int:
         rows.append(row)
         print(f"{n:16s} rollout/raw stepping {row['ratio']:.2f} ({row['rollout_steps_per_s']:.0f} vs "
               f"{row['raw_steps_per_s']:.0f} steps/s awake; {row['ratio_vs_sleeping']:.2f} against "
-              f"{row['raw_sleeping_steps_per_s']:.0f} left to sleep)"
+              f"{row['raw_sleeping_steps_per_s']:.0f} left to sleep; PhysX {row['physx_share']:.2f} of a rollout, "
+              f"{row['rollout_physx_us']:.0f} us a step)"
               + (f", plan {row['plan_wall_s']:.1f} s" if models else ""))
     walls = [r["plan_wall_s"] for r in rows if "plan_wall_s" in r]
     res = {"scenes": rows, "median_plan_wall_s": float(np.median(walls)) if walls else None,
            "median_rollout_ratio": float(np.median([r["ratio"] for r in rows])),
            "median_rollout_ratio_vs_sleeping": float(np.median([r["ratio_vs_sleeping"] for r in rows])),
+           "median_physx_share": float(np.median([r["physx_share"] for r in rows])),
            "profile": params.get("profile"), "rollout_worlds": worlds,
            "rollout_processes": rollout_processes(params["plan"].get("rollout_processes", 1), worlds)}
     rc = report("plan", res, args.out)

@@ -13,12 +13,15 @@ planner's result depends on ``worlds`` (a planning setting) but not on ``process
 cores simulate them).
 
 With ``processes`` > 1, worlds ``j`` with ``j mod processes`` = p > 0 live in worker process p,
-and a batch's rollouts run there while this process runs its own. The score function, the
-sampling and everything else of MPPI stay in this process. On Linux a worker is forked: it
-inherits the loaded modules and is ready in about 0.4 s; spawned, it imported the planner's
-modules (torch among them) anew, 5 s and 6 s of CPU taken from the contact graph that this
-process builds meanwhile (measured). The worker touches neither torch nor any thread this
-process started, only SAPIEN and numpy.
+and a batch's rollouts run there while this process runs its own. Between the batches the
+workers would sit idle while this process scores the rollouts, so :meth:`RolloutWorlds.split_rows`
+deals them a share of whatever the planner computes row by row: the contact graph's closure
+tests, MPPI's clouds, clear masks and encodings (the score network is handed over once, at the
+start, with ``keep``). The sampling, the generator's completions and the rest of MPPI stay in this
+process. On Linux a worker is forked: it inherits the loaded modules and is ready in about
+0.4 s; spawned, it imported the planner's modules (torch among them) anew, 5 s and 6 s of CPU
+taken from the contact graph that this process builds meanwhile (measured). A worker runs torch
+on one thread, as a forked data-loader worker does, and starts no thread of its own.
 """
 
 from __future__ import annotations
@@ -69,6 +72,9 @@ class Kept:
 
 
 def _resolve(shared: tuple, kept: dict) -> tuple:
+    missing = [a.name for a in shared if isinstance(a, Kept) and a.name not in kept]
+    if missing:
+        raise ValueError(f"no object kept as {missing[0]!r} (RolloutWorlds(..., keep=) names {sorted(kept)})")
     return tuple(kept[a.name] if isinstance(a, Kept) else a for a in shared)
 
 
@@ -213,13 +219,14 @@ class RolloutWorlds:
         if P == 1 or n < max(int(min_rows), 2):
             return fn(*rows, *_resolve(tuple(shared), self.kept))
         self._await_ready()
+        share = [slice(p, None, P) for p in range(P)]
         for p, conn in enumerate(self._conns, start=1):
-            conn.send(("call", fn, tuple(np.ascontiguousarray(r[p::P]) for r in rows), tuple(shared)))
-        mine = fn(*(r[0::P] for r in rows), *_resolve(tuple(shared), self.kept))
+            conn.send(("call", fn, tuple(np.ascontiguousarray(r[share[p]]) for r in rows), tuple(shared)))
+        mine = fn(*(r[share[0]] for r in rows), *_resolve(tuple(shared), self.kept))
         out = np.empty((n, *mine.shape[1:]), mine.dtype)
-        out[0::P] = mine
+        out[share[0]] = mine
         for p, conn in enumerate(self._conns, start=1):
-            out[p::P] = self._recv(conn)
+            out[share[p]] = self._recv(conn)
         return out
 
     def close(self) -> None:

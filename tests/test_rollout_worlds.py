@@ -159,9 +159,19 @@ def test_the_planners_shared_work_gives_the_same_bits_in_two_processes(scene):
     cl = here.clouds(pts, poses, scene.box_poses, scene.box_half_extents)
     prior = ClosurePrior({}, pts, pts, nrm, WrenchConfig(), boxes=scene.boxes)
     with RolloutWorlds(scene, FingertipConfig(), worlds=2, processes=2, keep={NET: model.net}) as rw:
-        dealt = ScoreFunction(model, 64, split=rw.split_rows)
+        calls = []
+
+        def split(fn, *a, **k):
+            calls.append(fn.__name__)
+            return rw.split_rows(fn, *a, **k)
+
+        dealt = ScoreFunction(model, 64, split=split)
         assert np.array_equal(dealt.clouds(pts, poses, scene.box_poses, scene.box_half_extents), cl)
-        assert torch.equal(dealt.features(cl), here.features(cl))
+        same_points = np.repeat(cl[:1], 12, 0)  # as MPPI's clouds are where the same points are occluded
+        same_points[..., 3] = rng.random(same_points.shape[:2])
+        for x in (same_points, cl):
+            assert torch.equal(dealt.features(x), here.features(x))
+        assert calls == ["clouds_at", "encode"]  # the clouds of distinct points are encoded here
         from plan.closure_prior import SPLIT_MIN_ROWS, _any_three_closure, clear_masks
 
         args = (prior.pts, prior.nrm, prior.boxes, "distance")
