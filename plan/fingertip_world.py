@@ -146,41 +146,49 @@ class FingertipWorld:
     def step(self, targets, active) -> None:
         """One physics step with the PD-like push of the active fingertips towards ``targets``
         ((2, 3) world, an array or nested lists); ``active`` (2,) bools. The forces applied are
-        :meth:`applied_forces`.
+        :meth:`applied_forces`. See :meth:`steps`."""
+        self.steps([targets.tolist() if isinstance(targets, np.ndarray) else targets], active)
 
-        Written with scalar arithmetic on Python floats: with two bodies, numpy's per-call
-        overhead on 3-vectors costs more than the PhysX step itself (a bare step takes about
-        10 us), and arithmetic on numpy scalars costs about ten times that of floats (measured:
-        8.5 us against under 1 us per finger). The tips' positions and velocities come from one
-        read of PhysX's packed state (about 1.4 us for both, against 5.4 us for the two property
-        reads per finger); they are the float32 values the properties return. The forces are
-        those of the numpy expression ``-k (p - target) - c v`` on those float32 arrays, formed
-        in float64; numpy forms the damping product ``c v`` in float32 (a float times a float32
-        array), which gives the same value whenever c is a power of two, as the configured
-        2 N s/m is: then the forces are bit-identical to the array form. PhysX receives them
-        rounded to float32."""
+    def steps(self, targets: list, active) -> None:
+        """One physics step per entry of ``targets`` (a list of (2, 3) nested lists, world), each
+        with the push of the active fingertips (``active`` (2,) bools) towards it; afterwards
+        :meth:`applied_forces` are the last step's forces.
+
+        One Python frame for a whole stage, its lookups made once: this loop is most of a
+        rollout's time besides PhysX's own step. Written with scalar arithmetic on Python floats:
+        with two bodies, numpy's per-call overhead on 3-vectors costs more than the PhysX step
+        itself (a bare step takes about 10 us), and arithmetic on numpy scalars costs about ten
+        times that of floats (measured: 8.5 us against under 1 us per finger). The tips' positions
+        and velocities come from one read of PhysX's packed state (about 1.4 us for both, against
+        5.4 us for the two property reads per finger); they are the float32 values the properties
+        return. The forces are those of the numpy expression ``-k (p - target) - c v`` on those
+        float32 arrays, formed in float64; numpy forms the damping product ``c v`` in float32 (a
+        float times a float32 array), which gives the same value whenever c is a power of two, as
+        the configured 2 N s/m is: then the forces are bit-identical to the array form. PhysX
+        receives them rounded to float32."""
         t = self.tip
         k, c, cap = t.k_N_per_m, t.damping_N_s_per_m, t.force_cap_N
-        tl = targets.tolist() if isinstance(targets, np.ndarray) else targets
-        state = self._pack_state()
+        pack, unpack, physx_step, sim = self._pack_state, _POS_VEL.unpack_from, self._physx_step, self.sim
+        every = sim.cfg.guard_interval_steps
+        fingers = [(i, self._tip_offsets[i], self.bodies[i].add_force_torque) for i in (0, 1) if active[i]]
         forces = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
-        for i in (0, 1):
-            if not active[i]:
-                continue
-            px, py, pz, vx, vy, vz = _POS_VEL.unpack_from(state, self._tip_offsets[i])
-            tx, ty, tz = tl[i]
-            fx, fy, fz = -k * (px - tx) - c * vx, -k * (py - ty) - c * vy, -k * (pz - tz) - c * vz
-            n = (fx * fx + fy * fy + fz * fz) ** 0.5
-            if n > cap:
-                s = cap / n
-                fx, fy, fz = fx * s, fy * s, fz * s
-            forces[i] = f = (fx, fy, fz)
-            self.bodies[i].add_force_torque(f, _ZERO3)
+        for tl in targets:
+            state = pack()
+            for i, off, push in fingers:
+                px, py, pz, vx, vy, vz = unpack(state, off)
+                tx, ty, tz = tl[i]
+                fx, fy, fz = -k * (px - tx) - c * vx, -k * (py - ty) - c * vy, -k * (pz - tz) - c * vz
+                n = (fx * fx + fy * fy + fz * fz) ** 0.5
+                if n > cap:
+                    s = cap / n
+                    fx, fy, fz = fx * s, fy * s, fz * s
+                forces[i] = f = (fx, fy, fz)
+                push(f, _ZERO3)
+            physx_step()
+            sim.steps_taken += 1
+            if sim.steps_taken % every == 0:
+                sim.check_state()
         self.last_forces = forces
-        self._physx_step()
-        self.sim.steps_taken += 1
-        if self.sim.steps_taken % self.sim.cfg.guard_interval_steps == 0:
-            self.sim.check_state()
 
     def applied_forces(self) -> np.ndarray:
         """(2, 3) N: the forces of the last :meth:`step`, as PhysX received them (float32 values)."""
