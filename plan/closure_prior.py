@@ -297,6 +297,5 @@ class ClosurePrior:
         return tips, groups
 
 
-
 __all__ = ["ClosurePrior", "ClosurePriorConfig", "closure_checks", "closure_rate", "finger_reach",
            "nearest_sample"]

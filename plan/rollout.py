@@ -165,21 +165,22 @@ class PathSimulator:
                 all_targets = np.concatenate([all_targets, np.repeat(all_targets[-1:], self.settle_steps, 0)])
             step_targets = all_targets.tolist()  # the step's arithmetic is on floats (FingertipWorld.steps)
             act_flags = act.tolist()
-            if not record:
+            if record:
+                for t in range(len(all_targets)):
+                    w.step(step_targets[t], act_flags)
+                    cs = contact_summary(w)
+                    for k in ("pen_tip", "pen_env", "touching"):
+                        rec[k].append(cs[k])
+                    rec["object_velocity"].append(np.asarray(w.obj_body.linear_velocity, float))
+                    rec["object_angular_velocity"].append(np.asarray(w.obj_body.angular_velocity, float))
+                    rec["object_pose"].append(w.object_pose())
+                    rec["tips"].append(w.tip_positions())
+                    rec["targets"].append(np.where(act[:, None], all_targets[t], np.nan))
+                    rec["active"].append(act.copy())
+                    rec["forces"].append(w.applied_forces())
+                    rec["stage"].append(i)
+            else:
                 w.steps(step_targets, act_flags)
-            for t in range(len(all_targets) if record else 0):
-                w.step(step_targets[t], act_flags)
-                cs = contact_summary(w)
-                for k in ("pen_tip", "pen_env", "touching"):
-                    rec[k].append(cs[k])
-                rec["object_velocity"].append(np.asarray(w.obj_body.linear_velocity, float))
-                rec["object_angular_velocity"].append(np.asarray(w.obj_body.angular_velocity, float))
-                rec["object_pose"].append(w.object_pose())
-                rec["tips"].append(w.tip_positions())
-                rec["targets"].append(np.where(act[:, None], all_targets[t], np.nan))
-                rec["active"].append(act.copy())
-                rec["forces"].append(w.applied_forces())
-                rec["stage"].append(i)
             # where the active fingers are now; one that drifted off has lost contact
             T_end = w.object_pose()
             tips = w.tip_positions()

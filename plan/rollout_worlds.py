@@ -222,11 +222,14 @@ class RolloutWorlds:
         share = [slice(p, None, P) for p in range(P)]
         for p, conn in enumerate(self._conns, start=1):
             conn.send(("call", fn, tuple(np.ascontiguousarray(r[share[p]]) for r in rows), tuple(shared)))
-        mine = fn(*(r[share[0]] for r in rows), *_resolve(tuple(shared), self.kept))
+        try:
+            mine = fn(*(r[share[0]] for r in rows), *_resolve(tuple(shared), self.kept))
+        finally:  # the workers' answers are read whatever happened here: the pipes stay in step
+            theirs = [self._recv(conn) for conn in self._conns]
         out = np.empty((n, *mine.shape[1:]), mine.dtype)
         out[share[0]] = mine
-        for p, conn in enumerate(self._conns, start=1):
-            out[share[p]] = self._recv(conn)
+        for p, part in enumerate(theirs, start=1):
+            out[share[p]] = part
         return out
 
     def close(self) -> None:

@@ -14,9 +14,9 @@ NET = "score_net"
 """The name a :class:`~plan.rollout_worlds.RolloutWorlds` keeps the score network under."""
 SPLIT_MIN_CLOUDS = 8
 """Fewer clouds than this (the contact graph's two) are encoded in this process alone."""
-SPLIT_MAX_SET_FRACTION_INV = 4
-"""A batch is dealt out only when its clouds share their points, at most one distinct point
-set per this many clouds. Measured on the batches of one MPPI run (three repeats, one process
+SPLIT_MIN_CLOUDS_PER_SET = 4
+"""A batch is dealt out only when its clouds share their points: at least this many clouds per
+distinct point set. Measured on the batches of one MPPI run (three repeats, one process
 on two threads against the batch dealt over two processes on one thread each): the food
 container (3-7 sets among 120-128 clouds) 4.36 s against 2.85 s, the keyboard (12-13 among 129)
 5.08 s against 3.51 s, but the plate (14-72 among 31-115) 3.74 s against 4.10 s: there the
@@ -95,7 +95,7 @@ class ScoreFunction:
     def features(self, clouds: np.ndarray) -> torch.Tensor:
         """Encodings (C, F) of clouds (C, N, 4); with ``split``, the clouds dealt out among its
         processes, each encoding its share on one thread, where they share their points (see
-        :data:`SPLIT_MAX_SET_FRACTION_INV`): the encoder is the largest part of MPPI's scoring, and
+        :data:`SPLIT_MIN_CLOUDS_PER_SET`): the encoder is the largest part of MPPI's scoring, and
         torch's two threads on one batch ran it 1.3x faster than one thread, where two processes
         on half the batch each are about twice as fast (measured on 128 clouds of the food
         container: 0.47 s on two threads, 0.62 s on one, 0.25 s for half on one). A cloud's
@@ -106,7 +106,7 @@ class ScoreFunction:
         from plan.rollout_worlds import Kept
 
         sets = len(np.unique(x[..., :3].reshape(len(x), -1), axis=0))
-        if sets * SPLIT_MAX_SET_FRACTION_INV > len(x):  # see SPLIT_MAX_SET_FRACTION_INV
+        if len(x) < SPLIT_MIN_CLOUDS_PER_SET * sets:
             return torch.from_numpy(encode(x, self.model.net, threads=None))
         return torch.from_numpy(self.split(encode, (x,), (Kept(NET), 1)))
 

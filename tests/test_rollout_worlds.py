@@ -121,6 +121,12 @@ def _dealt(x, scale):
     return x * scale
 
 
+def _fails_on_row_zero(x):
+    if (x == 0).any():
+        raise ValueError("row zero")
+    return x
+
+
 def test_work_dealt_to_the_workers_comes_back_in_row_order(scene):
     """Rows dealt out (row r to process r mod 2) come back in order, the same as one call here;
     a :class:`Kept` name is the kept object in each process."""
@@ -131,6 +137,9 @@ def test_work_dealt_to_the_workers_comes_back_in_row_order(scene):
     with RolloutWorlds(scene, FingertipConfig(), worlds=2, processes=2, keep={"scale": 3.0}) as rw:
         assert np.array_equal(rw.split_rows(_dealt, (x,), (Kept("scale"),)), x * 3.0)
         assert np.array_equal(rw.split_rows(_dealt, (x[:1],), (2.0,)), x[:1] * 2.0)  # too few to deal
+        with pytest.raises(ValueError, match="row zero"):  # this process's share fails ...
+            rw.split_rows(_fails_on_row_zero, (x,))
+        assert np.array_equal(rw.split_rows(_dealt, (x,), (5.0,)), x * 5.0)  # ... and the next call still pairs up
 
 
 def test_the_planners_shared_work_gives_the_same_bits_in_two_processes(scene):
