@@ -24,11 +24,11 @@ import copy
 import json
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from eval.run_timing import RUN_SUMMARY, now_iso, read_run_summary, run_record
-from plan.rollout_worlds import with_rollout_processes
+from plan.rollout_worlds import runs_with_rollout_processes
 from pregrasp.errors import ManifestError, StageError
 from pregrasp.executor import Failure, concurrent_runs, make_executor
 from pregrasp.io.atomic_write import write_json
@@ -172,8 +172,7 @@ def run_experiment(manifest: ExperimentManifest, params: dict, out: Path, models
             reused.add(j.out_dir)
     todo = [j for j in jobs if j.out_dir not in done]
     executor = make_executor(params.get("executor"))
-    at_once = concurrent_runs(executor, params.get("executor"), len(todo))
-    todo = [replace(j, params=with_rollout_processes(j.params, at_once)) for j in todo]
+    todo = runs_with_rollout_processes(todo, executor, params.get("executor"))
     results = executor.map(run_fn, todo, desc=f"{manifest.id} runs")
     failed = {}
     for j, m in zip(todo, results):

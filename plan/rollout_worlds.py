@@ -62,6 +62,18 @@ def with_rollout_processes(params: dict, concurrent_plans: int | None) -> dict:
     return {**params, "plan": pc}
 
 
+def runs_with_rollout_processes(runs: list, executor, executor_cfg: dict | None) -> list:
+    """``runs`` (dataclasses with a ``params`` field) with ``plan.rollout_processes`` resolved for
+    ``executor`` running them (:func:`with_rollout_processes`, the plans at once counted by
+    :func:`pregrasp.executor.concurrent_runs`)."""
+    from dataclasses import replace
+
+    from pregrasp.executor import concurrent_runs
+
+    at_once = concurrent_runs(executor, executor_cfg, len(runs))
+    return [replace(r, params=with_rollout_processes(r.params, at_once)) for r in runs]
+
+
 @dataclass(frozen=True)
 class Kept:
     """In the ``shared`` arguments of :meth:`RolloutWorlds.split_rows`: the object kept under
@@ -192,15 +204,25 @@ class RolloutWorlds:
         by_proc = [[] for _ in range(self.n_proc)]
         for i, c in enumerate(controls):
             by_proc[(i % self.n_worlds) % self.n_proc].append((i, c))
-        for conn, batch in zip(self._conns, by_proc[1:]):
-            conn.send(("run", batch))
+        mine, theirs = self._exchange([("run", b) for b in by_proc[1:]],
+                                      lambda: _run_batch(self._sims, self.n_worlds, by_proc[0]))
         out: list = [None] * len(controls)
-        for i, r in _run_batch(self._sims, self.n_worlds, by_proc[0]):
-            out[i] = r
-        for conn in self._conns:
-            for i, r in self._recv(conn):
+        for part in (mine, *theirs):
+            for i, r in part:
                 out[i] = r
         return out
+
+    def _exchange(self, messages: list, here):
+        """Send ``messages[p - 1]`` to worker p, compute ``here()`` meanwhile, and return (its
+        result, the workers' answers in order). The answers are read whatever ``here`` raised,
+        so that the pipes stay in step for the next call."""
+        for conn, msg in zip(self._conns, messages):
+            conn.send(msg)
+        try:
+            mine = here()
+        finally:
+            theirs = [self._recv(conn) for conn in self._conns]
+        return mine, theirs
 
     def split_rows(self, fn, rows: tuple, shared: tuple = (), min_rows: int = 0) -> np.ndarray:
         """``fn(*rows, *shared)`` with the arrays of ``rows`` (equal length along axis 0) dealt out
@@ -221,12 +243,9 @@ class RolloutWorlds:
             return fn(*rows, *_resolve(tuple(shared), self.kept))
         self._await_ready()
         share = [slice(p, None, P) for p in range(P)]
-        for p, conn in enumerate(self._conns, start=1):
-            conn.send(("call", fn, tuple(np.ascontiguousarray(r[share[p]]) for r in rows), tuple(shared)))
-        try:
-            mine = fn(*(r[share[0]] for r in rows), *_resolve(tuple(shared), self.kept))
-        finally:  # the workers' answers are read whatever happened here: the pipes stay in step
-            theirs = [self._recv(conn) for conn in self._conns]
+        mine, theirs = self._exchange(
+            [("call", fn, tuple(np.ascontiguousarray(r[share[p]]) for r in rows), tuple(shared)) for p in range(1, P)],
+            lambda: fn(*(r[share[0]] for r in rows), *_resolve(tuple(shared), self.kept)))
         out = np.empty((n, *mine.shape[1:]), mine.dtype)
         out[share[0]] = mine
         for p, part in enumerate(theirs, start=1):
@@ -252,4 +271,4 @@ class RolloutWorlds:
         self.close()
 
 
-__all__ = ["Kept", "RolloutWorlds", "rollout_processes", "with_rollout_processes"]
+__all__ = ["Kept", "RolloutWorlds", "runs_with_rollout_processes", "rollout_processes", "with_rollout_processes"]

@@ -5,12 +5,12 @@ the current plan hash is kept (resume after an interruption loses no finished ru
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
-from plan.rollout_worlds import with_rollout_processes
+from plan.rollout_worlds import runs_with_rollout_processes
 from pregrasp.errors import StageError
-from pregrasp.executor import Failure, concurrent_runs, make_executor
+from pregrasp.executor import Failure, make_executor
 from pregrasp.io.atomic_write import write_json
 from pregrasp.io.content_hash import params_hash
 
@@ -113,8 +113,7 @@ def run_plan_stage(params: dict, out: Path, models_dir: Path, dataset_dir: Path)
                     pass
             runs.append(_Run(scn, int(seed), params, phash, str(out), str(models_dir), str(dataset_dir)))
     executor = make_executor(params.get("executor"))
-    at_once = concurrent_runs(executor, params.get("executor"), len(runs))
-    runs = [replace(r, params=with_rollout_processes(r.params, at_once)) for r in runs]
+    runs = runs_with_rollout_processes(runs, executor, params.get("executor"))
     results = executor.map(_one, runs, desc="plan runs")
     failed = {}
     for r, m in zip(runs, results):

@@ -121,7 +121,6 @@ def concurrent_runs(executor, cfg: dict | None, items: int | None = None) -> int
     """How many items ``executor`` (made from ``cfg``) runs at once: 1 for serial, the local
     pool's workers, a Ray instance's CPUs, and no more than ``items`` when given; None where it
     cannot tell."""
-    n = None
     for attr in ("workers", "num_cpus"):
         if isinstance(getattr(executor, attr, None), int):
             n = getattr(executor, attr)
