@@ -18,9 +18,9 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from pregrasp.config_dict import config_from_dict
-from pregrasp.geometry.environment_distance import box_arrays, box_distance
+from pregrasp.geometry.environment_distance import box_arrays, point_box_distance
 from pregrasp.sim.physics_config import PhysicsConfig
-from pregrasp.sim.scene_builder import build_scene
+from pregrasp.sim.scene_builder import BODY_FLOATS, build_scene
 
 FINGERS = ("thumb", "index")
 _ZERO3 = np.zeros(3, np.float32)
@@ -28,10 +28,8 @@ PLACE_CLEARANCE_M = 5e-4
 """Gap (m) left between a placed fingertip and the object's collision parts; the push closes it."""
 PARK = np.array([[0.0, 0.0, 10.0], [1.0, 0.0, 10.0]])
 """Where detached fingertips wait (world, m): far from any scene."""
-_BODY_FLOATS = 13
-"""float32 values per rigid body in PhysX's packed state: pose (quaternion w x y z, then
-position), linear velocity, angular velocity (what :meth:`FingertipWorld.step` reads)."""
 _POS_VEL = struct.Struct("6f")
+_POS = struct.Struct("3f")
 
 
 @dataclass(frozen=True)
@@ -81,8 +79,9 @@ class FingertipWorld:
         self._physx_step = system.step  # what sapien.Scene.step calls, one lookup less per step
         self._pack_state = system.pack
         dyn = list(system.rigid_dynamic_components)  # the order of the packed state
-        self._tip_offsets = [4 * (_BODY_FLOATS * next(j for j, d in enumerate(dyn) if d is b) + 4)
+        self._tip_offsets = [4 * (BODY_FLOATS * next(j for j, d in enumerate(dyn) if d is b) + 4)
                              for b in self.bodies]  # byte offset of each tip's position, then velocity
+        self._guard = self.sim.packed_guard()
         self.last_forces = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
         self._boxes = box_arrays(scene.boxes)
         import sapien
@@ -97,23 +96,27 @@ class FingertipWorld:
         return self.sim.object_pose("object")
 
     def tip_positions(self) -> np.ndarray:
-        """(2, 3) world positions of the thumb and index fingertip centres."""
-        return np.array([np.asarray(b.entity_pose.p, float) for b in self.bodies])
+        """(2, 3) world positions of the thumb and index fingertip centres (the float32 values of
+        their poses, read from one packed state)."""
+        state, unpack = self._pack_state(), _POS.unpack_from
+        return np.array([unpack(state, off) for off in self._tip_offsets])
 
-    def clearance(self, centre_w: np.ndarray) -> float:
+    def clearance(self, centre_w: np.ndarray, T: np.ndarray | None = None) -> float:
         """Lower bound (m) on the distance from a world point to the object's collision parts
-        (negative: the depth inside the nearest part); exact inside a part and on a face's side."""
-        T = self.object_pose()
+        (negative: the depth inside the nearest part); exact inside a part and on a face's side.
+        ``T``: the object's pose if the caller has it (default: read now)."""
+        T = self.object_pose() if T is None else T
         x = (np.asarray(centre_w, float) - T[:3, 3]) @ T[:3, :3]
         return float(min((P[:, :3] @ x + P[:, 3]).max() for P in self._planes))
 
     def environment_overlap(self, i: int) -> float:
         """How deep (m) fingertip ``i``'s sphere reaches into the scene's deepest box (<= 0: clear)."""
-        c = np.asarray(self.bodies[i].entity_pose.p, float)[None]
-        return float(self.tip.radius_m - box_distance(c, *self._boxes)[0])
+        c = np.asarray(self.bodies[i].entity_pose.p, float)
+        return float(self.tip.radius_m - point_box_distance(c, *self._boxes))
 
-    def place(self, i: int, point_w: np.ndarray, normal_w: np.ndarray) -> None:
-        """Put fingertip ``i`` on the surface point, at rest, touching from outside.
+    def place(self, i: int, point_w: np.ndarray, normal_w: np.ndarray, T: np.ndarray | None = None) -> None:
+        """Put fingertip ``i`` on the surface point, at rest, touching from outside (``T``: the
+        object's pose if the caller has it; placing a tip does not move the object).
 
         Point and normal come from the contact graph's decimated mesh, whose triangles can cut
         across an edge of the collision parts: on the foam brick a point 3.4 mm inside them, off
@@ -123,8 +126,9 @@ class FingertipWorld:
         (measured there: a 14.9 mm fingertip penetration at the start of a stage)."""
         n = np.asarray(normal_w, float)
         c = np.asarray(point_w, float) + self.tip.radius_m * n
+        T = self.object_pose() if T is None else T
         for _ in range(4):  # the bound is exact on a face's side: one move usually clears it
-            gap = self.clearance(c) - self.tip.radius_m
+            gap = self.clearance(c, T) - self.tip.radius_m
             if gap >= PLACE_CLEARANCE_M * 0.5:
                 break
             c = c + (PLACE_CLEARANCE_M - gap) * n
@@ -165,15 +169,23 @@ class FingertipWorld:
         float32 arrays, formed in float64; numpy forms the damping product ``c v`` in float32 (a
         float times a float32 array), which gives the same value whenever c is a power of two, as
         the configured 2 N s/m is: then the forces are bit-identical to the array form. PhysX
-        receives them rounded to float32."""
+        receives them rounded to float32. The NaN and speed guard of
+        :meth:`~pregrasp.sim.scene_builder.SimScene.check_state` runs on the same read, the one
+        after every ``guard_interval_steps``-th step (``packed_guard``: under 3 us against 34-40 us
+        for asking the bodies)."""
         t = self.tip
         k, c, cap = t.k_N_per_m, t.damping_N_s_per_m, t.force_cap_N
         pack, unpack, physx_step, sim = self._pack_state, _POS_VEL.unpack_from, self._physx_step, self.sim
         every = sim.cfg.guard_interval_steps
+        guard = self._guard or (lambda state: sim.check_state())
         fingers = [(i, self._tip_offsets[i], self.bodies[i].add_force_torque) for i in (0, 1) if active[i]]
         forces = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
+        due = False  # the guard checks the state after every tenth step, from the next step's read
         for tl in targets:
             state = pack()
+            if due:
+                guard(state)
+                due = False
             for i, off, push in fingers:
                 px, py, pz, vx, vy, vz = unpack(state, off)
                 tx, ty, tz = tl[i]
@@ -186,8 +198,9 @@ class FingertipWorld:
                 push(f, _ZERO3)
             physx_step()
             sim.steps_taken += 1
-            if sim.steps_taken % every == 0:
-                sim.check_state()
+            due = sim.steps_taken % every == 0
+        if due:
+            guard(pack())
         self.last_forces = forces
 
     def applied_forces(self) -> np.ndarray:

@@ -15,6 +15,7 @@ table) is not placed: it stays detached for the stage, which counts as lost.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -62,15 +63,26 @@ def valid_modes(modes: np.ndarray, tri_pairs: np.ndarray) -> bool:
     return True
 
 
+@functools.lru_cache(maxsize=16)
+def _knot_weights(K: int, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lower knot (steps,), its weight (1, steps, 1), the upper knot's weight (1, steps, 1)) of
+    :func:`knot_offsets`: the same for every stage of every rollout, so made once (read-only)."""
+    s = np.linspace(0.0, K - 1, steps)
+    lo = np.minimum(np.floor(s).astype(int), K - 2)
+    frac = (s - lo)[:, None, None].transpose(1, 0, 2)
+    out = (lo, 1 - frac, frac)
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
 def knot_offsets(knots: np.ndarray, steps: int) -> np.ndarray:
     """Offsets (steps, 2, 3) interpolated linearly through K knots (2, K, 3) over a stage."""
     K = knots.shape[1]
     if K == 1:
         return np.repeat(knots[None, :, 0], steps, axis=0)
-    s = np.linspace(0.0, K - 1, steps)
-    lo = np.minimum(np.floor(s).astype(int), K - 2)
-    frac = (s - lo)[:, None, None]
-    return np.swapaxes(knots[:, lo] * (1 - frac.transpose(1, 0, 2)) + knots[:, lo + 1] * frac.transpose(1, 0, 2), 0, 1)
+    lo, w_lo, w_hi = _knot_weights(int(K), int(steps))
+    return np.swapaxes(knots[:, lo] * w_lo + knots[:, lo + 1] * w_hi, 0, 1)
 
 
 def stage_starts(stage: np.ndarray, n_stages: int) -> np.ndarray:
@@ -117,11 +129,15 @@ class PathSimulator:
         self.pts, self.tree = obj.points, cKDTree(obj.points)
         self.tri_normals = triangle_normals(triangles)
 
-    def _project(self, tip_w: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, float]:
-        """Object-frame contact under a fingertip centre, and the gap (m) between pad and surface."""
-        local = (tip_w - T[:3, 3]) @ T[:3, :3]
+    def _project(self, tips_w: list, T: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        """Per fingertip centre of ``tips_w`` ((3,) world each): the object-frame contact under
+        it, and the gap (m) between pad and surface. One tree query for all of them: a query
+        costs about 40 us however few points it asks for (measured with one and two), and each
+        point's answer is the one it would get alone."""
+        local = np.stack([(tip - T[:3, 3]) @ T[:3, :3] for tip in tips_w])
         d, j = self.tree.query(local)
-        return self.pts[j], float(d) - self.w.tip.radius_m
+        r = self.w.tip.radius_m
+        return [(self.pts[jj], float(dd) - r) for dd, jj in zip(d, j)]
 
     def run(self, c: Controls, record: bool = False) -> Rollout:
         w = self.w
@@ -144,7 +160,7 @@ class PathSimulator:
                     tri = self.tri[self.pairs[i, f]]
                     p_obj = c.bary[i, f] @ tri
                     n_w = T[:3, :3] @ self.tri_normals[self.pairs[i, f]]
-                    w.place(f, T[:3, :3] @ p_obj + T[:3, 3], n_w)
+                    w.place(f, T[:3, :3] @ p_obj + T[:3, 3], n_w, T)
                     if w.environment_overlap(f) > BLOCKED_OVERLAP_M:  # e.g. a book's face against its neighbour
                         w.park(f)
                         act[f] = False
@@ -182,18 +198,16 @@ class PathSimulator:
             else:
                 w.steps(step_targets, act_flags)
             # where the active fingers are now; one that drifted off has lost contact
-            T_end = w.object_pose()
+            on = [f for f in (0, 1) if act[f]]
             tips = w.tip_positions()
-            for f in (0, 1):
-                if act[f]:
-                    p_obj, gap = self._project(tips[f], T_end)
-                    if gap > LOST_GAP_FRACTION * w.tip.radius_m:
-                        lost += 1
-                        act = act.copy()
-                        act[f] = False
-                        contacts[f] = INVALID_TOKEN
-                    else:
-                        contacts[f] = p_obj
+            for f, (p_obj, gap) in zip(on, self._project([tips[f] for f in on], w.object_pose()) if on else ()):
+                if gap > LOST_GAP_FRACTION * w.tip.radius_m:
+                    lost += 1
+                    act = act.copy()
+                    act[f] = False
+                    contacts[f] = INVALID_TOKEN
+                else:
+                    contacts[f] = p_obj
             prev_active = act
         final_active = prev_active.copy()
         final = np.where(final_active[:, None], contacts, INVALID_TOKEN)

@@ -503,6 +503,46 @@ def test_fingertip_push_is_the_pd_law_of_the_state_before_the_step(world):
     assert capped > 0  # both branches ran
 
 
+def test_the_step_loop_guards_every_tenth_step_from_the_packed_state(world):
+    """Tip positions read from the packed state are the poses' own; a fingertip gone non-finite
+    raises within the guard's interval, naming it, with the step count of the state checked."""
+    from plan.fingertip_world import FingertipConfig, FingertipWorld
+    from pregrasp.errors import SimulationError
+
+    scene, _ = world
+    w = FingertipWorld(scene, FingertipConfig())
+    assert w._guard is not None  # the fingertip world holds rigid bodies only
+    for i in (0, 1):
+        w.place(i, np.array([0.3 * i, 0.5, 1.0]), np.array([0.0, 0.0, 1.0]))
+    targets = (w.tip_positions() + 0.01).tolist()
+    w.steps([targets] * 7, [True, True])
+    assert w.tip_positions().tolist() == [b.entity_pose.p.tolist() for b in w.bodies]
+    every = w.sim.cfg.guard_interval_steps
+    w.bodies[1].set_linear_velocity(np.array([np.nan, 0.0, 0.0], np.float32))
+    start = w.sim.steps_taken
+    with pytest.raises(SimulationError, match="object 'index' has a non-finite") as err:
+        w.steps([targets] * (2 * every), [True, False])
+    assert f"after {start + every - start % every} steps" in str(err.value)
+
+
+def test_point_box_distance_is_box_distance_of_one_point():
+    from pregrasp.geometry.environment_distance import box_distance, point_box_distance
+    from pregrasp.manifest.scenario_manifest import rpy_matrix
+
+    g = np.random.default_rng(5)
+    P = np.tile(np.eye(4), (4, 1, 1))
+    P[:, :3, 3] = g.normal(scale=0.1, size=(4, 3))
+    H = g.uniform(0.01, 0.1, size=(4, 3))
+    H[2] = 0.0  # padding: ignored by both
+    x = g.normal(scale=0.15, size=(500, 3))
+    want = box_distance(x, P, H)
+    assert (want < 0).any() and (want > 0).any()
+    assert [point_box_distance(p, P, H) for p in x] == want.tolist()  # axis-aligned: bit for bit
+    P[:, :3, :3] = [rpy_matrix(a) for a in g.uniform(-90, 90, size=(4, 3))]
+    np.testing.assert_allclose([point_box_distance(p, P, H) for p in x], box_distance(x, P, H), rtol=0, atol=1e-15)
+    assert point_box_distance(x[0], P[:0], H[:0]) == np.inf
+
+
 def test_a_finger_whose_placement_lies_inside_an_obstacle_stays_detached(world):
     """The container stands on the table: a fingertip on its bottom face would be inside the
     table, so the stage runs without it and counts as lost; a side face is fine."""

@@ -3,6 +3,8 @@ guard catches bad states, static boxes block objects, and the physics config tak
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 import pytest
 
@@ -56,7 +58,7 @@ def hand_down_q(hand, xyz) -> np.ndarray:
 
 def test_fingertips_match_our_kinematics(hand):
     sim = build_scene(PhysicsConfig(), ground=False)
-    sim.add_hand(hand, np.zeros(hand.nq))
+    sim.add_hand(hand, hand_down_q(hand, [0.0, 0.0, 0.5]))
     rng = np.random.default_rng(1234)
     qs = hand.random_q(rng, 24, wrist_span_m=0.3)
     assert (np.abs(qs[:, :3]) > 1e-3).any(axis=1).all() and (np.abs(qs[:, 3:6]) > 1e-3).any(axis=1).all()
@@ -177,6 +179,54 @@ def test_guard_raises_on_bad_state(objects, bad):
     with pytest.raises(SimulationError, match="object 'apple'") as err:
         sim.step(3)
     assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("bad", ["good", "nan_velocity", "nan_angular", "nan_pose", "too_fast", "spins"])
+def test_packed_guard_reads_the_packed_state_and_agrees_with_check_state(objects, bad):
+    import sapien
+
+    apple = objects["013_apple"]
+    sim = build_scene(PhysicsConfig())
+    sim.add_object(apple, resting_pose(apple, lift_m=0.02), "apple")
+    sim.add_object(objects["011_banana"], resting_pose(objects["011_banana"], xy=(0.3, 0.0), lift_m=0.2), "banana")
+    sim.step(5)
+    guard = sim.packed_guard()
+    body = sim.objects["banana"]
+    # the packed values are the properties' own, body by body
+    state = sim.pack()
+    for j, d in enumerate(sim.system.rigid_dynamic_components):
+        v = list(struct.unpack_from("13f", state, 52 * j))
+        ep = d.entity_pose
+        assert v == ep.q.tolist() + ep.p.tolist() + d.linear_velocity.tolist() + d.angular_velocity.tolist()
+    if bad == "nan_velocity":
+        body.set_linear_velocity(np.array([np.nan, 0.0, 0.0], np.float32))
+    elif bad == "nan_angular":
+        body.set_angular_velocity(np.array([0.0, np.inf, 0.0], np.float32))
+    elif bad == "nan_pose":
+        body.entity.pose = sapien.Pose([np.inf, 0.0, 0.1])
+    elif bad == "too_fast":
+        sim.set_object_velocity("banana", linear=[0.0, 0.0, 10 * sim.cfg.max_linear_speed_m_s])
+    elif bad == "spins":
+        sim.set_object_velocity("banana", angular=[0.0, 0.0, 2 * sim.cfg.max_angular_speed_rad_s])
+    errors = []
+    for check in (sim.check_state, lambda: guard(sim.pack())):
+        try:
+            check()
+            errors.append(None)
+        except SimulationError as exc:
+            errors.append(str(exc))
+    assert errors[0] == errors[1]
+    assert (errors[0] is None) == (bad == "good")
+    if errors[0]:
+        assert "object 'banana'" in errors[0]
+
+
+def test_packed_guard_is_none_with_a_hand(hand, objects):
+    sim = build_scene(PhysicsConfig())
+    sim.add_object(objects["013_apple"], resting_pose(objects["013_apple"]), "apple")
+    assert sim.packed_guard() is not None
+    sim.add_hand(hand, hand_down_q(hand, [0.0, 0.0, 0.5]))
+    assert sim.packed_guard() is None
 
 
 def test_wall_blocks_pushed_object(objects):

@@ -19,6 +19,7 @@ Usage::
 from __future__ import annotations
 
 import math
+import struct
 import warnings
 from dataclasses import dataclass, field
 
@@ -28,6 +29,9 @@ from pregrasp.errors import AssetError, PregraspError, SimulationError
 from pregrasp.hand.hand_geometry import Box
 from pregrasp.sim.physics_config import PhysicsConfig
 from pregrasp.sim.sapien_pose import sapien_pose
+
+BODY_FLOATS = 13
+"""float32 values per rigid dynamic body in PhysX's packed state (:meth:`SimScene.packed_guard`)."""
 
 warnings.filterwarnings("ignore", message="Failed to find system libvulkan")
 
@@ -255,15 +259,49 @@ class SimScene:
             for link in h.links:
                 self._check_body(f"{h.name} link '{link.name}'", link)
 
+    def packed_guard(self):
+        """A check of a :meth:`pack` snapshot equal to :meth:`check_state` (the same bodies in the
+        same order, the same tests on the same values, the same errors), or None where the
+        snapshot holds more than rigid bodies (a hand's articulation). ``guard(state)`` raises
+        :class:`SimulationError`.
+
+        Why: a rollout already packs the state every step to read its fingertips, while
+        :meth:`check_state` asks each body for its pose and velocities (measured: 34-40 us for the
+        planner's object and two fingertips, every tenth step, against under 3 us from the
+        snapshot). PhysX packs each rigid dynamic body as 13 float32 values: the entity pose's
+        quaternion (w x y z) and position, then the linear and angular velocity, the values the
+        properties return (tested)."""
+        if self.hands:
+            return None
+        dyn = list(self.system.rigid_dynamic_components)
+        layout = struct.Struct(f"{BODY_FLOATS * len(dyn)}f")
+        if len(self.system.pack()) != layout.size:
+            return None
+        where = {id(d): BODY_FLOATS * j for j, d in enumerate(dyn)}
+        bodies = [(f"object '{name}'", where[id(body)]) for name, body in self.objects.items()]
+        unpack, check = layout.unpack, self._check_values
+
+        def guard(state: bytes) -> None:
+            v = unpack(state)
+            for what, b in bodies:
+                check(what, v[b:b + 7], v[b + 7:b + 10], v[b + 10:b + 13])
+
+        return guard
+
     def _check_body(self, what: str, body) -> None:
-        # on Python floats: called every few steps of every rollout, where numpy's per-call
-        # overhead on 3-vectors cost more than the physics step (a check of the planner's object
-        # and two fingertips: 83-92 us on numpy, 16 us on floats)
         pose = body.entity_pose
-        if not all(map(math.isfinite, pose.p.tolist() + pose.q.tolist())):
+        self._check_values(what, pose.p.tolist() + pose.q.tolist(), body.linear_velocity.tolist(),
+                           body.angular_velocity.tolist())
+
+    def _check_values(self, what: str, pose, linear, angular) -> None:
+        """The guard's tests of one body: its pose (7 floats), linear and angular velocity (3 each).
+        On Python floats: called every few steps of every rollout, where numpy's per-call
+        overhead on 3-vectors cost more than the physics step (a check of the planner's object
+        and two fingertips: 83-92 us on numpy, 16 us on floats)."""
+        if not all(map(math.isfinite, pose)):
             self._fail(f"{what} has a non-finite pose")
-        v = math.hypot(*body.linear_velocity.tolist())
-        w = math.hypot(*body.angular_velocity.tolist())
+        v = math.hypot(*linear)
+        w = math.hypot(*angular)
         if not (math.isfinite(v) and math.isfinite(w)):
             self._fail(f"{what} has a non-finite velocity")
         if v > self.cfg.max_linear_speed_m_s:
