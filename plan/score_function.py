@@ -104,8 +104,12 @@ class ScoreFunction:
         if self.split is None or len(x) < SPLIT_MIN_CLOUDS:
             return torch.from_numpy(encode(x, self.model.net, threads=None))
         from plan.rollout_worlds import Kept
+        from train.pointnet2 import distinct_rows
 
-        sets = len(np.unique(x[..., :3].reshape(len(x), -1), axis=0))
+        # the encoder's own grouping of copies: numpy's row-wise unique sorted the 6 KB rows and
+        # took 30-50 ms a batch (measured on 128 clouds of the food container), this about 1 ms
+        shared = distinct_rows(torch.from_numpy(x[..., :3]))
+        sets = len(x) if shared is None else len(shared[0])
         if len(x) < SPLIT_MIN_CLOUDS_PER_SET * sets:
             return torch.from_numpy(encode(x, self.model.net, threads=None))
         return torch.from_numpy(self.split(encode, (x,), (Kept(NET), 1)))
