@@ -134,6 +134,8 @@ plan:
   reach_margin: 0.1     # ... widened by this fraction
   closure_prior: {enabled: true, samples: 4, exposed: true, reach: true, laplace: true}   # rank by f_theta x the exact spacing + wrench part of a label (plan/closure_prior.py)
   n_stages: 2           # N contact stages per path
+  path: null            # a hand-picked path instead of the graph's: [[thumb, index] triangle per stage, ...] (plan/planner.py given_path)
+  knot_frame: world     # world | object: a later stage's knot offsets turned with the object (plan/rollout.py)
   budget_paths: 10      # paths tried before giving up
   distinct_ends: true   # the budget's paths end in distinct nodes (plan/paths.py)
   steps_per_stage: 50   # physics steps per stage at 250 Hz

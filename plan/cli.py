@@ -39,6 +39,17 @@ def load_models(params: dict, train_dir: Path, dataset_dir: Path):
                   reach=reach)
 
 
+def parse_path(text: str) -> list[list[int]]:
+    """``--path T:I,T:I,...`` (a stage's thumb and index triangle) as ``plan.path``."""
+    try:
+        return [[int(x) for x in node.split(":")] for node in text.split(",")]
+    except ValueError:
+        from pregrasp.errors import ManifestError
+
+        raise ManifestError(f"expected THUMB:INDEX triangle pairs joined by commas, e.g. 10:31,10:31, got {text!r}",
+                            field="--path") from None
+
+
 def _plan(args) -> int:
     from plan.planner import plan_scene
     from plan.run_output import write_run
@@ -55,11 +66,21 @@ def _plan(args) -> int:
         motion["order"] = args.motion_order
     if args.rollout_processes is not None:
         params["plan"]["rollout_processes"] = args.rollout_processes
+    if args.path is not None:
+        params["plan"]["path"] = parse_path(args.path)
     scene = load_scene(args.scenario, params)  # bad scenario: one-line error before any model loads
+    if params["plan"].get("path") is not None:
+        from plan.planner import given_path
+
+        given_path(params["plan"]["path"], len(scene.obj.graph_faces))  # a bad path: before the models load
     models = load_models(params, Path(args.models), Path(args.dataset))
 
+    given = params["plan"].get("path") is not None
+
     def progress(k, o):
-        print(f"  path {k + 1}/{params['plan']['budget_paths']}: score {o.path_score:.3f}, MPPI cost {o.cost:.3f}, "
+        what = "the given path" if given else (f"path {k + 1}/{params['plan']['budget_paths']}: "
+                                               f"score {o.path_score:.3f}")
+        print(f"  {what}, MPPI cost {o.cost:.3f}, "
               f"final mode {o.final_mode}, r_suc {o.r_suc:.2f} ({o.wall_s:.1f} s)"
               + (f"; rejected: {o.rejected}" if o.rejected else "")
               + (f"; exploded: {o.exploded}" if o.exploded else "")
@@ -201,6 +222,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rollout-processes", type=int, default=None,
                    help="processes simulating MPPI's rollout worlds, this one included (default: "
                         "plan.rollout_processes; the result does not depend on it)")
+    p.add_argument("--path", default=None, metavar="T:I,T:I,...",
+                   help="try this contact path alone (plan.path): per stage the thumb's and the index finger's "
+                        "triangle of the object's decimated mesh; no graph is built")
     p.add_argument("--no-motion", action="store_true", help="skip hand motion synthesis (plan.motion.enabled)")
     p.add_argument("--motion-order", choices=("reverse", "forward"), default=None,
                    help="keyframe solving order of the motion synthesis (default: plan.motion.order)")

@@ -24,7 +24,7 @@ from plan.contact_graph import build_graph, placements_clear, score_nodes
 from plan.fingertip_world import FingertipConfig, FingertipWorld
 from plan.mppi import MppiConfig, optimize
 from plan.paths import best_paths
-from plan.rollout import BLOCKED_OVERLAP_M, MODE_NAMES, PathSimulator
+from plan.rollout import BLOCKED_OVERLAP_M, MODE_NAMES, PathSimulator, check_knot_frame
 from plan.rollout_worlds import RolloutWorlds, rollout_processes
 from plan.score_function import NET
 from pregrasp.errors import ManifestError, SimulationError
@@ -50,9 +50,9 @@ class Models:
 
 @dataclass
 class PathOutcome:
-    path: tuple
+    path: tuple  # the graph's node ids (empty for a given path, ``plan.path``)
     nodes: np.ndarray  # (N, 2) triangle pairs
-    path_score: float
+    path_score: float | None  # Eq. 2 (None for a given path)
     cost: float
     r_suc: float
     final_mode: str | None
@@ -305,6 +305,26 @@ def best_verified(scene, models: Models, params: dict, elite: list, seed: int, n
     return {"cost": float(elite[j][0]), **out, "verified": log}
 
 
+def given_path(path, n_triangles: int) -> np.ndarray | None:
+    """``plan.path`` as (N, 2) ints, the thumb's and the index finger's triangle of each stage on
+    the object's decimated mesh (:attr:`~pregrasp.geometry.processed_object.ProcessedObject.graph_faces`),
+    or None when it is null: the planner then tries this path alone, with no graph and no
+    ranking, so a strategy can be tried by hand (the relocation rule still holds: a finger may
+    change triangle only after a stage it was detached in, which MPPI's modes obey)."""
+    if path is None:
+        return None
+    try:
+        p = np.asarray(path, dtype=np.int64)
+    except (TypeError, ValueError):
+        p = np.zeros((0, 0), np.int64)
+    if p.ndim != 2 or p.shape[1] != 2 or len(p) == 0:
+        raise ManifestError(f"expected a list of [thumb, index] triangle pairs, got {path!r}", field="plan.path")
+    if (p < 0).any() or (p >= n_triangles).any():
+        raise ManifestError(f"triangles must lie in 0..{n_triangles - 1} (the object's decimated mesh), got "
+                            f"{p.tolist()}", field="plan.path")
+    return p
+
+
 def plan_scene(scene, models: Models, params: dict, seed: int, progress=None) -> PlanResult:
     pc = params["plan"]
     t0 = time.perf_counter()
@@ -321,18 +341,28 @@ def _plan_scene(scene, models: Models, params: dict, seed: int, progress, rw: Ro
     pc = params["plan"]
     rng = np.random.default_rng(seed)
     sf = scene_score(scene, models, params, seed, split=rw.split_rows)  # the idle worker tests closures too
-    tri, g = scene_graph(scene, sf, float(pc["top_percent"]), seed, graph_tip_radius(pc))
-    paths = best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]), bool(pc.get("distinct_ends", False)))
+    given = given_path(pc.get("path"), len(scene.obj.graph_faces))
+    if given is None:
+        tri, g = scene_graph(scene, sf, float(pc["top_percent"]), seed, graph_tip_radius(pc))
+        paths = [(score, g.nodes[list(path)], tuple(int(v) for v in path))
+                 for score, path in best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]),
+                                               bool(pc.get("distinct_ends", False)))]
+        stats = {"triangles": len(tri), "nodes_all": len(tri) ** 2, "nodes_kept": len(g.nodes),
+                 "nodes_vc": int(g.in_vc.sum()), "edges": g.n_edges, "paths_ranked": len(paths)}
+    else:  # a hand-picked path: no graph, this path alone
+        tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+        paths = [(None, given, ())]
+        stats = {"triangles": len(tri), "given_path": given.tolist()}
     t_graph = time.perf_counter() - t0
 
+    knot_frame = check_knot_frame(str(pc.get("knot_frame", "world")))
+
     def path_sim(w, pairs):
-        return PathSimulator(w, tri, pairs, int(pc["steps_per_stage"]), int(pc.get("settle_steps", 0)))
+        return PathSimulator(w, tri, pairs, int(pc["steps_per_stage"]), int(pc.get("settle_steps", 0)), knot_frame)
 
     mcfg = MppiConfig.from_dict(pc.get("mppi"))
     ccfg = CertificationConfig.from_dict(pc.get("certification"))
-    result = PlanResult(scenario=scene.manifest.id, seed=seed, success=False, r_suc=0.0, n_path=0,
-                        graph_stats={"triangles": len(tri), "nodes_all": len(tri) ** 2, "nodes_kept": len(g.nodes),
-                                     "nodes_vc": int(g.in_vc.sum()), "edges": g.n_edges, "paths_ranked": len(paths)})
+    result = PlanResult(scenario=scene.manifest.id, seed=seed, success=False, r_suc=0.0, n_path=0, graph_stats=stats)
     t_mppi = t_complete = t_replay = 0.0
 
     def report(k: int, out: PathOutcome) -> PathOutcome:
@@ -342,11 +372,10 @@ def _plan_scene(scene, models: Models, params: dict, seed: int, progress, rw: Ro
         return out
 
     verify = int(pc.get("verify_rollouts", 1))
-    for k, (score, path) in enumerate(paths):
+    for k, (score, pairs, path) in enumerate(paths):
         tp = time.perf_counter()
-        pairs = g.nodes[list(path)]
-        ident = {"path": tuple(int(v) for v in path), "nodes": pairs, "path_score": float(score)}
-        sim = rw.set_path(tri, pairs, int(pc["steps_per_stage"]), int(pc.get("settle_steps", 0)))
+        ident = {"path": path, "nodes": pairs, "path_score": None if score is None else float(score)}
+        sim = rw.set_path(tri, pairs, int(pc["steps_per_stage"]), int(pc.get("settle_steps", 0)), knot_frame)
         best, cost, _, elite = optimize(sim, sf, scene, mcfg, int(pc["knots"]), rng, keep=verify, run_many=rw.run)
         t1 = time.perf_counter()
         t_mppi += t1 - tp

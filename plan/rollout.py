@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 
 from plan.contact_graph import triangle_normals
 from plan.fingertip_world import contact_summary
-from pregrasp.errors import SimulationError
+from pregrasp.errors import ManifestError, SimulationError
 from train.cvae import INVALID_TOKEN
 
 MODE_ACTIVE = np.array([[True, False], [False, True], [True, True]])
@@ -90,6 +90,17 @@ def stage_starts(stage: np.ndarray, n_stages: int) -> np.ndarray:
     return np.array([int(np.argmax(np.asarray(stage) == i)) for i in range(n_stages)])
 
 
+KNOT_FRAMES = ("world", "object")
+"""What a stage's knot offsets are measured in (``plan.knot_frame``, :class:`PathSimulator`)."""
+
+
+def check_knot_frame(frame: str) -> str:
+    """``frame`` if it is one of :data:`KNOT_FRAMES`, else a :class:`~pregrasp.errors.ManifestError`."""
+    if frame not in KNOT_FRAMES:
+        raise ManifestError(f"expected one of {', '.join(KNOT_FRAMES)}, got {frame!r}", field="plan.knot_frame")
+    return frame
+
+
 @dataclass
 class Controls:
     """Decision variables of one rollout (N stages, K knots)."""
@@ -115,6 +126,14 @@ class Rollout:
 class PathSimulator:
     """Runs :class:`Controls` along one path in a :class:`~plan.fingertip_world.FingertipWorld`.
 
+    ``knot_frame``: what the knots' offsets are measured in (:data:`KNOT_FRAMES`). ``world``: the
+    world frame, in every stage. ``object``: the world frame in the first stage, and in a later
+    stage the same offsets turned by the object's rotation since the start, so that an offset
+    that pressed into a face in the first stage still presses into it once the object has turned
+    (MPPI's mean offsets push along the faces' inward normals at the start pose). Measured on the
+    spice rack: with ``world``, a thumb placed on the top of the toppled bottle was pushed along
+    the direction its face had before the fall, sideways, and rolled the bottle away.
+
     ``settle_steps``: after the last stage the fingers still in contact hold their last targets
     for this many more steps (recorded as part of the last stage), so that the final state, where
     the grasp is completed and the object must be at rest, is one the fingers can hold rather than
@@ -122,9 +141,10 @@ class PathSimulator:
     speeds of 0.07-0.36 m/s on every successful run)."""
 
     def __init__(self, world, triangles: np.ndarray, tri_pairs: np.ndarray, steps_per_stage: int,
-                 settle_steps: int = 0):
+                 settle_steps: int = 0, knot_frame: str = "world"):
         self.w, self.tri, self.pairs, self.steps = world, triangles, np.asarray(tri_pairs), int(steps_per_stage)
         self.settle_steps = int(settle_steps)
+        self.knot_frame = check_knot_frame(knot_frame)
         obj = world.scene_def.obj
         self.pts, self.tree = obj.points, cKDTree(obj.points)
         self.tri_normals = triangle_normals(triangles)
@@ -149,8 +169,9 @@ class PathSimulator:
         keys = ("object_pose", "tips", "targets", "active", "forces", "stage", "object_velocity",
                 "object_angular_velocity", "pen_tip", "pen_env", "touching")
         rec = {k: [] for k in keys} if record else {}
+        T_start = w.object_pose()
         for i in range(N):
-            T = w.object_pose()
+            T = T_start if i == 0 else w.object_pose()
             act = MODE_ACTIVE[c.modes[i]].copy()
             anchors = np.zeros((2, 3))
             for f in (0, 1):
@@ -176,7 +197,10 @@ class PathSimulator:
                 anchors[f] = T[:3, :3] @ p_obj + T[:3, 3]
             stage_poses.append(T)
             stage_contacts.append(np.where(act[:, None], contacts, INVALID_TOKEN))
-            all_targets = anchors[None] + knot_offsets(c.knots[i], self.steps)  # (steps, 2, 3)
+            offsets = knot_offsets(c.knots[i], self.steps)  # (steps, 2, 3)
+            if i > 0 and self.knot_frame == "object":
+                offsets = offsets @ (T[:3, :3] @ T_start[:3, :3].T).T
+            all_targets = anchors[None] + offsets
             if i == N - 1 and self.settle_steps:  # the hold: the last targets kept
                 all_targets = np.concatenate([all_targets, np.repeat(all_targets[-1:], self.settle_steps, 0)])
             step_targets = all_targets.tolist()  # the step's arithmetic is on floats (FingertipWorld.steps)

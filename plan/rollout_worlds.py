@@ -96,12 +96,13 @@ class _Path:
     pairs: np.ndarray
     steps_per_stage: int
     settle_steps: int
+    knot_frame: str = "world"
 
 
 def _simulators(worlds: dict, path: _Path) -> dict:
     from plan.rollout import PathSimulator
 
-    return {j: PathSimulator(w, path.triangles, path.pairs, path.steps_per_stage, path.settle_steps)
+    return {j: PathSimulator(w, path.triangles, path.pairs, path.steps_per_stage, path.settle_steps, path.knot_frame)
             for j, w in worlds.items()}
 
 
@@ -188,11 +189,13 @@ class RolloutWorlds:
                 self._recv(c)
             self._ready = True
 
-    def set_path(self, triangles: np.ndarray, pairs: np.ndarray, steps_per_stage: int, settle_steps: int = 0):
-        """Simulate along this path from now on; returns the first world's simulator (for
-        everything MPPI asks besides the rollouts: the path's triangles and normals)."""
+    def set_path(self, triangles: np.ndarray, pairs: np.ndarray, steps_per_stage: int, settle_steps: int = 0,
+                 knot_frame: str = "world"):
+        """Simulate along this path from now on (see :class:`~plan.rollout.PathSimulator`); returns
+        the first world's simulator (for everything MPPI asks besides the rollouts: the path's
+        triangles and normals)."""
         self._await_ready()
-        path = _Path(np.asarray(triangles), np.asarray(pairs), int(steps_per_stage), int(settle_steps))
+        path = _Path(np.asarray(triangles), np.asarray(pairs), int(steps_per_stage), int(settle_steps), knot_frame)
         for c in self._conns:
             c.send(("path", path))
         self._sims = _simulators(self.worlds, path)

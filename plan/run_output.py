@@ -42,7 +42,7 @@ def metrics_of(result, params: dict) -> dict:
         "certification": cert,
         "lift": result.lift,
         "motion": result.motion.measures if result.motion is not None else None,
-        "paths": [{"nodes": o.nodes.tolist(), "path_score": round(o.path_score, 6),
+        "paths": [{"nodes": o.nodes.tolist(), "path_score": None if o.path_score is None else round(o.path_score, 6),
                    "mppi_cost": round(o.cost, 6) if np.isfinite(o.cost) else None,
                    "final_mode": o.final_mode, "r_suc": round(o.r_suc, 6), "wall_s": round(o.wall_s, 3),
                    **({"exploded": o.exploded} if o.exploded else {}),

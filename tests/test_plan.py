@@ -11,6 +11,7 @@ pytest.importorskip("torch")
 from plan.contact_graph import build_graph, node_queries  # noqa: E402
 from plan.paths import all_paths, best_paths  # noqa: E402
 from plan.rollout import MODE_ACTIVE, Controls, repair_modes, valid_modes  # noqa: E402
+from pregrasp.errors import ManifestError  # noqa: E402
 from pregrasp.params import resolve_params  # noqa: E402
 from train.cvae import INVALID_TOKEN  # noqa: E402
 
@@ -523,6 +524,82 @@ def test_the_step_loop_guards_every_tenth_step_from_the_packed_state(world):
     with pytest.raises(SimulationError, match="object 'index' has a non-finite") as err:
         w.steps([targets] * (2 * every), [True, False])
     assert f"after {start + every - start % every} steps" in str(err.value)
+
+
+@pytest.mark.parametrize("frame", ["world", "object"])
+def test_a_later_stage_s_offsets_turn_with_the_object_in_the_object_knot_frame(world, frame):
+    """The first stage's targets are the same in both frames; in the second, ``object`` turns the
+    offsets by the object's rotation since the start, ``world`` leaves them as they are."""
+    from plan.fingertip_world import FingertipConfig, FingertipWorld
+    from plan.rollout import PathSimulator, knot_offsets
+
+    scene, _ = world
+    a, b, tri, _ = _top_face_pairs(scene)
+    w = FingertipWorld(scene, FingertipConfig())
+    knots = np.random.default_rng(2).normal(scale=0.03, size=(2, 2, 3, 3))
+    c = Controls(modes=np.array([2, 2]), bary=np.full((2, 2, 3), 1 / 3), knots=knots)
+    # the heavy container hardly turns under a fingertip: the pose read after the start is turned
+    # by 30 degrees about z instead (the targets' arithmetic is what is tested, not the physics)
+    turned = np.eye(4)
+    turned[:2, :2] = [[np.cos(0.5), -np.sin(0.5)], [np.sin(0.5), np.cos(0.5)]]
+    true_pose, reads = w.object_pose, []
+
+    def object_pose():
+        reads.append(1)
+        return true_pose() if len(reads) == 1 else turned @ true_pose()
+
+    w.object_pose = object_pose
+    sim = PathSimulator(w, tri, np.array([[a, b], [a, b]]), 50, knot_frame=frame)
+    r = sim.run(c, record=True)
+    tg = r.record["targets"]
+    R = r.stage_poses[1][:3, :3] @ r.stage_poses[0][:3, :3].T
+    assert np.abs(R - np.eye(3)).max() > 0.4
+    for stage, turn in ((0, np.eye(3)), (1, R if frame == "object" else np.eye(3))):
+        steps = np.flatnonzero(r.record["stage"] == stage)[:50]
+        off = knot_offsets(knots[stage], 50)
+        np.testing.assert_allclose(tg[steps] - tg[steps[:1]], (off - off[:1]) @ turn.T, rtol=0, atol=1e-12)
+    with pytest.raises(ManifestError, match="plan.knot_frame"):
+        PathSimulator(w, tri, np.array([[a, b]]), 50, knot_frame="body")
+
+
+def test_a_given_path_is_checked_against_the_mesh():
+    from plan.cli import parse_path
+    from plan.planner import given_path
+
+    assert given_path(None, 40) is None
+    assert given_path(parse_path("10:31,10:31,10:10"), 40).tolist() == [[10, 31], [10, 31], [10, 10]]
+    for bad in ([[1, 2, 3]], [], [[0, 40]], [[-1, 2]], "10:31", [["a", 1]]):
+        with pytest.raises(ManifestError, match="plan.path"):
+            given_path(bad, 40)
+    with pytest.raises(ManifestError, match="--path"):
+        parse_path("10-31")
+
+
+def test_the_planner_tries_a_given_path_alone_without_a_graph(monkeypatch, world):
+    import types
+
+    import plan.planner as planner
+
+    scene, _ = world
+    F = len(scene.obj.graph_faces)
+    monkeypatch.setattr(planner, "scene_score", lambda *a, **k: None)
+    monkeypatch.setattr(planner, "scene_graph", lambda *a, **k: pytest.fail("the graph was built"))
+    seen = {}
+
+    def fake_optimize(sim, *a, **k):
+        seen["pairs"] = sim.pairs.tolist()
+        seen["frame"] = sim.knot_frame
+        return None, np.inf, np.zeros((1, 1)), []
+
+    monkeypatch.setattr(planner, "optimize", fake_optimize)
+    monkeypatch.setattr(planner, "hand_motion", lambda *a: None)
+    params = {**PARAMS, "plan": {**PARAMS["plan"], "path": [[0, F - 1], [0, 1]], "knot_frame": "object",
+                                 "rollout_processes": 1, "budget_paths": 5}}
+    models = types.SimpleNamespace(score=types.SimpleNamespace(model=types.SimpleNamespace(net=None)))
+    r = planner.plan_scene(scene, models, params, 0)
+    assert seen == {"pairs": [[0, F - 1], [0, 1]], "frame": "object"}
+    assert len(r.outcomes) == 1 and r.outcomes[0].path_score is None and r.outcomes[0].path == ()
+    assert r.graph_stats["given_path"] == [[0, F - 1], [0, 1]] and r.n_path == 1 and not r.success
 
 
 def test_point_box_distance_is_box_distance_of_one_point():
