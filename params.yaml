@@ -169,7 +169,7 @@ plan:
     clearance_m: 0.01   # fingers not in contact are pushed this far out of the object
 
 eval:                   # experiments: manifests/experiments/<name>.yaml, one paper table each
-  experiments: [sanity, ladder, main, scale, ablation, ik_order, baseline]   # what `pregrasp eval run` runs without --experiment
+  experiments: [sanity, ladder, topple, main, scale, ablation, ik_order, baseline]   # what `pregrasp eval run` runs without --experiment
   seeds: null           # seeds of every run; null: each manifest's (paper: [0, 1, 2])
   budget_paths: null    # paths tried per run; null: each manifest's (paper: 10)
   scenarios: null       # null: every cell; else only the cells of these scenarios

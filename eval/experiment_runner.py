@@ -91,6 +91,11 @@ def expand(manifest: ExperimentManifest, params: dict, out: Path, models: Path, 
         chosen = [c for c in chosen if c.scenario in scen]
     jobs = []
     for c in chosen:
+        unknown = sorted(set(c.plan) - set(params["plan"]))
+        if unknown:
+            valid = ", ".join(sorted(params["plan"]))
+            raise ManifestError(f"cell '{c.name}' sets plan key '{unknown[0]}', which the profile's plan settings "
+                                f"do not have; valid: {valid}", field=f"cells.{c.name}.plan")
         over = c.plan_overrides()
         if budget:
             over["budget_paths"] = int(budget)

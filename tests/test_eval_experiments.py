@@ -30,10 +30,11 @@ def _expand(name, tmp_path, **kw):
 # --- manifests ----------------------------------------------------------------------------------
 
 def test_every_experiment_loads():
-    assert experiment_names() == ["ablation", "baseline", "ik_order", "ladder", "main", "sanity", "scale"]
+    assert experiment_names() == ["ablation", "baseline", "ik_order", "ladder", "main", "sanity", "scale", "topple"]
     for n in experiment_names():
         _, m = load_experiment(n)
-        assert m.id == n and m.table == ("main" if n in ("sanity", "ladder") else n) and m.seeds == [0, 1, 2]
+        assert m.id == n and m.table == ("main" if n in ("sanity", "ladder", "topple") else n)
+        assert m.seeds == ([0, 1, 2, 3, 4, 5] if n == "topple" else [0, 1, 2])
 
 
 def test_unknown_experiment_lists_the_valid_ones():
@@ -96,6 +97,21 @@ def test_scale_ablation_ik_order_baseline_overrides(tmp_path):
     assert len(base) == 24 and all(j.params["plan"]["baseline"] is True for j in base)
     # the variant enters the run's hash (the scene is the run's folder), and only its own runs see it
     assert len({j.extra["plan_hash"] for j in abl}) == 4 and PARAMS["plan"]["score_variant"] == "full"
+
+
+def test_topple_gives_its_path_and_plan_settings_merged_key_by_key(tmp_path):
+    jobs = _expand("topple", tmp_path, seeds=[0, 1, 2, 3, 4, 5])
+    assert len(jobs) == 6 and {j.scenario for j in jobs} == {"spice_rack"}
+    pc = jobs[0].params["plan"]
+    assert pc["path"] == [[10, 31], [10, 31], [10, 10]] and pc["knot_frame"] == "object"
+    assert pc["steps_per_stage"] == 100 and pc["settle_steps"] == 100
+    assert pc["mppi"]["drag_m"] == 0.08 and pc["mppi"]["samples"] == PARAMS["plan"]["mppi"]["samples"]
+    assert PARAMS["plan"]["path"] is None and PARAMS["plan"]["mppi"]["drag_m"] == 0.0  # the profile untouched
+    p = tmp_path / "bad.yaml"
+    p.write_text("id: bad\ntable: main\ncells:\n  - {name: a, scenario: plate, plan: {knot_fram: object}}\n")
+    with pytest.raises(ManifestError, match="cells.a.plan.*knot_fram") as e:
+        expand(load_experiment(p)[1], PARAMS, tmp_path, tmp_path, tmp_path)
+    assert "\n" not in e.value.one_line()
 
 
 def test_selection_seeds_and_budget(tmp_path):

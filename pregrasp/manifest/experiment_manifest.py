@@ -13,7 +13,11 @@ scenario). Overrides:
 - ``motion_order``: keyframe order of the hand-motion solve (``reverse`` or ``forward``); also
   enables the motion module for that run;
 - ``baseline``: run the direct-grasp baseline (no pregrasp, :mod:`plan.baseline`) instead of the
-  planner.
+  planner;
+- ``path``: a hand-picked contact path (``plan.path``: one [thumb, index] triangle pair per
+  stage), tried alone instead of the graph's;
+- ``plan``: any other keys of the profile's ``plan`` settings, merged key by key (a key the
+  profile does not have is an error, so a misspelt one cannot be silently ignored).
 
 Example::
 
@@ -28,7 +32,7 @@ Example::
 from __future__ import annotations
 
 import re
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
@@ -56,6 +60,10 @@ class Cell(_Strict):
     motion_order: MotionOrder | None = Field(None, description="Hand-motion keyframe order; enables the motion "
                                                                "module. Default: the module's own setting.")
     baseline: bool = Field(False, description="Direct five-finger grasp at the initial pose, no pregrasp.")
+    path: list[tuple[int, int]] | None = Field(None, description="A hand-picked contact path (plan.path): "
+                                                                 "[thumb, index] triangles per stage.")
+    plan: dict[str, Any] = Field(default_factory=dict, description="Further plan settings, merged key by key "
+                                                                   "into the profile's.")
 
     @field_validator("name")
     @classmethod
@@ -86,7 +94,9 @@ class Cell(_Strict):
             out["motion"] = {"order": self.motion_order, "enabled": True}
         if self.baseline:
             out["baseline"] = True
-        return out
+        if self.path is not None:
+            out["path"] = [[int(t), int(i)] for t, i in self.path]
+        return {**self.plan, **out}
 
 
 class ExperimentManifest(_Strict):
