@@ -223,8 +223,11 @@ class PathSimulator:
                 w.steps(step_targets, act_flags)
             # where the active fingers are now; one that drifted off has lost contact
             on = [f for f in (0, 1) if act[f]]
-            tips = w.tip_positions()
-            for f, (p_obj, gap) in zip(on, self._project([tips[f] for f in on], w.object_pose()) if on else ()):
+            hits = []
+            if on:
+                tips = w.tip_positions()
+                hits = self._project([tips[f] for f in on], w.object_pose())
+            for f, (p_obj, gap) in zip(on, hits):
                 if gap > LOST_GAP_FRACTION * w.tip.radius_m:
                     lost += 1
                     act = act.copy()

@@ -270,7 +270,9 @@ class SimScene:
         planner's object and two fingertips, every tenth step, against under 3 us from the
         snapshot). PhysX packs each rigid dynamic body as 13 float32 values: the entity pose's
         quaternion (w x y z) and position, then the linear and angular velocity, the values the
-        properties return (tested)."""
+        properties return (tested). The guard knows the bodies present when it is made: make it
+        after the last body is added (a snapshot of another size is a ``struct.error``, never a
+        silent misread)."""
         if self.hands:
             return None
         dyn = list(self.system.rigid_dynamic_components)
