@@ -199,8 +199,30 @@ def _probe(args) -> int:
     return 0
 
 
+def _triangles(args) -> int:
+    import json
+
+    from plan.fingertip_world import FingertipConfig
+    from plan.scene import load_scene
+    from plan.scene_triangles import scene_triangles
+    from pregrasp.params import resolve_params
+
+    params = resolve_params(args.params, args.profile)
+    scene = load_scene(args.scenario, params)
+    rows = scene_triangles(scene, FingertipConfig.from_dict(params["plan"].get("fingertip")).radius_m)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    print(f"{scene.manifest.id}: {len(rows)} triangles of the object's mesh at the start pose (world frame, m)")
+    print(f"{'id':>3}  {'centre x, y, z':>24}  {'normal x, y, z':>20}  fingertip")
+    for r in rows:
+        c, n = ", ".join(f"{x:7.3f}" for x in r["centre_m"]), ", ".join(f"{x:5.2f}" for x in r["normal"])
+        print(f"{r['id']:>3}  {c:>24}  {n:>20}  {'clear' if r['clear'] else 'blocked'}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    """Adds ``plan``, ``plan-stage``, ``plan-prior`` and ``plan-probe``."""
+    """Adds ``plan``, ``plan-stage``, ``plan-triangles``, ``plan-prior`` and ``plan-probe``."""
     q = sub.add_parser("plan-stage", help="the DVC 'plan' stage: every scenario x seed of the profile (resumes)")
     q.add_argument("--out", required=True)
     q.add_argument("--params", default="params.yaml")
@@ -229,6 +251,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--motion-order", choices=("reverse", "forward"), default=None,
                    help="keyframe solving order of the motion synthesis (default: plan.motion.order)")
     p.set_defaults(func=_plan)
+    t = sub.add_parser("plan-triangles", help="the object's mesh triangles in a scene (the ids of plan.path and "
+                                              "pregrasp plan --path): where, facing where, blocked or not")
+    t.add_argument("--scenario", required=True, help="a name in manifests/scenarios or a path to a .yaml")
+    t.add_argument("--json", action="store_true", help="the rows as JSON")
+    t.add_argument("--params", default="params.yaml")
+    t.add_argument("--profile", default=None)
+    t.set_defaults(func=_triangles)
     r = sub.add_parser("plan-prior", help="the closure prior of the generators over each scene's contact graph "
                                           "(can they close a hand-sized grasp there at all?)")
     r.add_argument("--scenario", action="append", default=None,

@@ -602,6 +602,25 @@ def test_the_planner_tries_a_given_path_alone_without_a_graph(monkeypatch, world
     assert r.graph_stats["given_path"] == [[0, F - 1], [0, 1]] and r.n_path == 1 and not r.success
 
 
+def test_the_spice_rack_s_triangles_list_the_top_clear_and_the_back_blocked(capsys):
+    from plan.cli import _triangles
+    from plan.scene import load_scene
+    from plan.scene_triangles import scene_triangles
+
+    rows = scene_triangles(load_scene("spice_rack", PARAMS), 0.01)
+    assert [r["id"] for r in rows] == list(range(len(rows))) and len(rows) >= 30
+    n = np.array([r["normal"] for r in rows])
+    clear = np.array([r["clear"] for r in rows])
+    assert clear[n[:, 2] > 0.9].all()  # the top: 3 cm below the shelf above, room for a tip
+    assert not clear[n[:, 1] > 0.9].any()  # the back: 5 mm from the wall
+    assert clear[n[:, 1] < -0.9].all() and not clear[n[:, 2] < -0.9].any()  # the front, the bottom
+    import types
+
+    _triangles(types.SimpleNamespace(params="params.yaml", profile="smoke", scenario="spice_rack", json=False))
+    out = capsys.readouterr().out
+    assert out.count("blocked") == int((~clear).sum()) and "spice_rack:" in out
+
+
 def test_point_box_distance_is_box_distance_of_one_point():
     from pregrasp.geometry.environment_distance import box_distance, point_box_distance
     from pregrasp.manifest.scenario_manifest import rpy_matrix
