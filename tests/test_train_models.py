@@ -301,3 +301,40 @@ def test_cascade_completes_from_the_given_finger_and_the_placed_one_on_the_cloud
     assert torch.allclose(pair.complete(cloud, t, i, 1, g)[:, 0].reshape(3, 4, 5, 3), out)
     with pytest.raises(ValueError):
         CascadeGenerator(pair, pair)
+
+
+@pytest.mark.parametrize("contact_frame", [False, True])
+def test_latent_scale_narrows_the_completions_about_the_decoded_mean(contact_frame):
+    """A latent scale s decodes s z from the same draw z: 1 is the plain sample, 0 the decoding of
+    z = 0 for every sample, and in between the completions lie nearer to that one; the given
+    fingers stay as given. ``train.completion_check.latent_scale`` wraps the generators with it,
+    and a negative scale is refused naming the field."""
+    from pregrasp.errors import ManifestError
+    from train.completion import CompletionCheck, generators_for
+    from train.latent_scale import ScaledPrior
+    from train.lit_cvae import LitCvae
+
+    torch.manual_seed(0)
+    cloud = _cloud(feat=0)[:, :3]
+    thumb, index = cloud[:3], cloud[3:6]
+    gen = LitCvae(encoder=SMALL.__dict__ | {}, cvae={"latent": 3, "hidden": [32], "predict_absent": True,
+                                                     "contact_frame": contact_frame},
+                  mode="thumb", lr=1e-3, params_hash="x").eval()
+
+    def draw(s):
+        return gen.complete(cloud, thumb, index, 16, torch.Generator().manual_seed(1), latent_scale=s)
+
+    plain = gen.complete(cloud, thumb, index, 16, torch.Generator().manual_seed(1))
+    assert torch.equal(draw(1.0), plain)
+    mean = draw(0.0)
+    assert torch.allclose(mean, mean[:, :1].expand_as(mean))  # one completion per condition
+    spread = {s: (draw(s) - mean).norm(dim=-1).mean().item() for s in (0.25, 0.5, 1.0)}
+    assert 0 < spread[0.25] < spread[0.5] < spread[1.0]
+    assert torch.allclose(draw(0.5)[:, :, 0], thumb[:, None].expand(-1, 16, -1))
+    models = {"thumb": gen}
+    assert generators_for(models, CompletionCheck()) is models
+    wrapped = generators_for(models, CompletionCheck.from_dict({"latent_scale": 0.5}))["thumb"]
+    assert isinstance(wrapped, ScaledPrior) and wrapped.mode == "thumb" and torch.equal(wrapped.contacts, gen.contacts)
+    assert torch.equal(wrapped.complete(cloud, thumb, index, 16, torch.Generator().manual_seed(1)), draw(0.5))
+    with pytest.raises(ManifestError, match="latent_scale"):
+        CompletionCheck.from_dict({"latent_scale": -0.1})

@@ -39,10 +39,11 @@ class CascadeGenerator:
 
     @torch.no_grad()
     def complete(self, cloud: torch.Tensor, thumb: torch.Tensor, index: torch.Tensor, n: int,
-                 generator: torch.Generator | None = None) -> torch.Tensor:
+                 generator: torch.Generator | None = None, latent_scale: float = 1.0) -> torch.Tensor:
         """``n`` five-finger completions (B, n, 5, 3) for B conditions (thumb, index (B, 3), the
-        absent one any value) on one cloud (N, 3), object frame, metres."""
-        first = self.single.complete(cloud, thumb, index, n, generator)  # (B, n, 5, 3)
+        absent one any value) on one cloud (N, 3), object frame, metres; ``latent_scale`` applies
+        to both generators' samples."""
+        first = self.single.complete(cloud, thumb, index, n, generator, latent_scale)  # (B, n, 5, 3)
         B = first.shape[0]
         if B == 0:
             return first
@@ -52,7 +53,7 @@ class CascadeGenerator:
         guess = pts[torch.cdist(guess, pts).argmin(-1)]  # onto the surface the cloud samples
         given = (thumb if self.mode == "thumb" else index).to(guess.dtype).repeat_interleave(n, 0)
         t, i = (given, guess) if self.mode == "thumb" else (guess, given)
-        out = self.pair.complete(cloud, t, i, 1, generator)[:, 0]  # (B n, 5, 3)
+        out = self.pair.complete(cloud, t, i, 1, generator, latent_scale)[:, 0]  # (B n, 5, 3)
         return out.reshape(B, n, 5, 3)
 
 

@@ -31,7 +31,9 @@ def _cvae_eval(args) -> int:
 
     m = evaluate_generators(_params(args), Path(args.dataset), Path(args.cvae), args.grasps_per_cell,
                             args.max_grasps, params_path=args.params, other_dataset=args.other_dataset,
-                            check_override={k: True for k in ("refine", "cascade") if getattr(args, k)} or None,
+                            check_override={**{k: True for k in ("refine", "cascade") if getattr(args, k)},
+                                            **({"latent_scale": args.latent_scale}
+                                               if args.latent_scale is not None else {})} or None,
                             splits=tuple(x for x in args.splits.split(",") if x))
     write_json(Path(args.out), m)
     cf = m["completion_feasibility"]
@@ -108,6 +110,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--cascade", action="store_true",
                    help="single-finger conditions completed by the pair generator from the second finger "
                         "their own generator places (train.completion_check.cascade)")
+    q.add_argument("--latent-scale", type=float, default=None,
+                   help="draw the latent samples from N(0, s^2 I) (train.completion_check.latent_scale; "
+                        "1: the trained prior)")
     q.set_defaults(func=_cvae_eval)
     q = s.add_parser("labels", help="score labels from CVAE completions checked in context (resumes)")
     common(q)

@@ -45,6 +45,10 @@ class CompletionCheck:
     """Complete a single-finger condition with the pair generator, from the second finger the
     single-finger generator places (:mod:`train.cascade`). Unlike the settings above it changes
     how completions are made, not how they are checked."""
+    latent_scale: float = 1.0
+    """The spread of the latent samples, z ~ N(0, latent_scale^2 I) (:mod:`train.latent_scale`;
+    1: the prior the generators were trained against). Like ``cascade`` it changes how
+    completions are made."""
 
     @classmethod
     def from_dict(cls, d: dict | None, section: str = "train.completion_check") -> "CompletionCheck":
@@ -52,6 +56,9 @@ class CompletionCheck:
         if c.projection not in PROJECTIONS:
             raise ManifestError(f"expected one of {', '.join(PROJECTIONS)}, got {c.projection!r}",
                                 field=f"{section}.projection")
+        if not c.latent_scale >= 0.0:
+            raise ManifestError(f"expected a number at least 0, got {c.latent_scale!r}",
+                                field=f"{section}.latent_scale")
         return c
 
 
@@ -73,12 +80,15 @@ def certify_completions(cell: PreparedCell, tips: np.ndarray, active: np.ndarray
 
 def generators_for(models: dict, check: CompletionCheck) -> dict:
     """The generators by mode that make completions under ``check``: ``models`` as they are, or
-    with ``cascade`` the single-finger ones cascaded into the pair one."""
-    if not check.cascade:
-        return models
-    from train.cascade import cascaded
+    with ``cascade`` the single-finger ones cascaded into the pair one, and with a
+    ``latent_scale`` other than 1 their latent samples scaled."""
+    from train.latent_scale import scaled
 
-    return cascaded(models)
+    if check.cascade:
+        from train.cascade import cascaded
+
+        models = cascaded(models)
+    return scaled(models, check.latent_scale)
 
 
 def given_fingers(mode: str) -> np.ndarray:

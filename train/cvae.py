@@ -197,12 +197,15 @@ class GraspCVAE(nn.Module):
         return loss, {"tip_mse": tip.detach(), "kl": kl.detach()}
 
     @torch.no_grad()
-    def sample(self, feat: torch.Tensor, cond: torch.Tensor, n: int, generator: torch.Generator | None = None
-               ) -> torch.Tensor:
+    def sample(self, feat: torch.Tensor, cond: torch.Tensor, n: int, generator: torch.Generator | None = None,
+               latent_scale: float = 1.0) -> torch.Tensor:
         """``n`` completions (B, n, n_out, 3) (the predicted fingers, object frame) per condition row
-        (B, 6), for features (B, F + 3) from :meth:`encode_clouds`; z ~ N(0, I)."""
+        (B, 6), for features (B, F + 3) from :meth:`encode_clouds`; z ~ N(0, latent_scale^2 I)
+        (1: the prior the CVAE was trained against; the same random draw at every scale)."""
         B = cond.shape[0]
         z = torch.randn(B, n, self.cfg.latent, generator=generator, dtype=cond.dtype)
+        if latent_scale != 1.0:
+            z = z * latent_scale
         code, c, a = self._inputs(feat, cond)
         x = torch.cat([code[:, None].expand(-1, n, -1), c[:, None].expand(-1, n, -1), z], -1)
         return (self.decoder(x) * POSITION_SCALE_M + a[:, None]).reshape(B, n, self.n_out, 3)

@@ -81,10 +81,11 @@ class LitCvae(L.LightningModule):
 
     @torch.no_grad()
     def complete(self, cloud: torch.Tensor, thumb: torch.Tensor, index: torch.Tensor, n: int,
-                 generator: torch.Generator | None = None) -> torch.Tensor:
+                 generator: torch.Generator | None = None, latent_scale: float = 1.0) -> torch.Tensor:
         """``n`` five-finger completions (B, n, 5, 3) for B conditions on one cloud (N, 3): the
         given thumb/index (B, 3) each and the sampled fingers (:attr:`fingers`); an absent finger
-        that is not predicted is returned as the invalid token. Object frame, metres."""
+        that is not predicted is returned as the invalid token. Object frame, metres.
+        ``latent_scale``: the spread of the latent samples (:meth:`train.cvae.GraspCVAE.sample`)."""
         cond = condition(thumb.float(), index.float(), self.mode)
         if len(cond) == 0:
             return torch.zeros(0, n, 5, 3)
@@ -92,12 +93,12 @@ class LitCvae(L.LightningModule):
         if self.net.cfg.principal_frame:  # complete in the cloud's principal frame, answer in the object's
             c, r = principal_frame(cloud[None, :, :3])
             local = self._complete(to_frame(cloud[None], c, r)[0], to_frame(thumb.float()[None], c, r)[0],
-                                   to_frame(index.float()[None], c, r)[0], n, generator)
+                                   to_frame(index.float()[None], c, r)[0], n, generator, latent_scale)
             out = self._complete_output(cond, n)
             out[:, :, list(self.fingers)] = from_frame(local[:, :, list(self.fingers)], c.expand(len(cond), 3),
                                                        r.expand(len(cond), 3, 3))
             return out
-        return self._complete(cloud, thumb.float(), index.float(), n, generator)
+        return self._complete(cloud, thumb.float(), index.float(), n, generator, latent_scale)
 
     def _complete_output(self, cond: torch.Tensor, n: int) -> torch.Tensor:
         """(B, n, 5, 3): the conditions' given fingers (or tokens), zeros for the predicted ones."""
@@ -119,7 +120,7 @@ class LitCvae(L.LightningModule):
         code = feat[:, :-3] if self.net.cfg.object_code else torch.zeros_like(feat[:, :-3])
         return torch.cat([code, grid, torch.zeros_like(feat[:, -3:])], -1), to_frame(x, o, r), (o, r)
 
-    def _complete_in_contact_frames(self, cloud, thumb, index, n, generator):
+    def _complete_in_contact_frames(self, cloud, thumb, index, n, generator, latent_scale):
         """:meth:`_complete` with ``contact_frame``: each condition completed in its own frame."""
         cond = condition(thumb, index, self.mode)
         out = self._complete_output(cond, n)
@@ -130,13 +131,13 @@ class LitCvae(L.LightningModule):
         feat, given_f, (o, r) = self._contact_features(enc.expand(len(cond), -1), clouds,
                                                        principal_axis(cloud[None]).expand(len(cond), -1), cond,
                                                        torch.stack([thumb, index], 1))
-        y = self.net.sample(feat, condition(given_f[:, 0], given_f[:, 1], self.mode), n, generator)
+        y = self.net.sample(feat, condition(given_f[:, 0], given_f[:, 1], self.mode), n, generator, latent_scale)
         out[:, :, list(self.fingers)] = from_frame(y, o, r)
         return out
 
-    def _complete(self, cloud, thumb, index, n, generator):
+    def _complete(self, cloud, thumb, index, n, generator, latent_scale=1.0):
         if self.net.cfg.contact_frame:
-            return self._complete_in_contact_frames(cloud, thumb, index, n, generator)
+            return self._complete_in_contact_frames(cloud, thumb, index, n, generator, latent_scale)
         cond = condition(thumb, index, self.mode)
         if self.net.crops:  # one crop per condition, in chunks that bound the grouped tensors
             feat = torch.cat([self.net.encode_crops(cloud[None].expand(len(c), -1, -1), c)
@@ -144,7 +145,7 @@ class LitCvae(L.LightningModule):
         else:
             feat = self.net.encode_clouds(cloud[None]).expand(len(thumb), -1)
         out = self._complete_output(cond, n)
-        out[:, :, list(self.fingers)] = self.net.sample(feat, cond, n, generator)
+        out[:, :, list(self.fingers)] = self.net.sample(feat, cond, n, generator, latent_scale)
         return out
 
     @property
