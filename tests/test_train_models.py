@@ -338,3 +338,26 @@ def test_latent_scale_narrows_the_completions_about_the_decoded_mean(contact_fra
     assert torch.equal(wrapped.complete(cloud, thumb, index, 16, torch.Generator().manual_seed(1)), draw(0.5))
     with pytest.raises(ManifestError, match="latent_scale"):
         CompletionCheck.from_dict({"latent_scale": -0.1})
+
+
+def test_the_generators_hash_leaves_out_how_their_samples_are_drawn():
+    """Setting ``train.completion_check.latent_scale`` keeps the saved generators loadable (their
+    hash is the same) but changes the labels' hash; any other check key changes both."""
+    import copy
+
+    from pregrasp.params import resolve_params
+    from train.train_params import stage_hash
+
+    base = resolve_params("params.yaml", "smoke")
+    scaled = copy.deepcopy(base)
+    scaled["train"]["completion_check"]["latent_scale"] = 0.5
+    other = copy.deepcopy(base)
+    other["train"]["completion_check"]["candidates"] = 3
+    assert stage_hash(scaled, "cvae", upstream="d") == stage_hash(base, "cvae", upstream="d")
+    assert stage_hash(scaled, "labels", upstream="c") != stage_hash(base, "labels", upstream="c")
+    assert stage_hash(other, "cvae", upstream="d") != stage_hash(base, "cvae", upstream="d")
+    only = copy.deepcopy(base)
+    only["train"]["completion_check"] = {"latent_scale": 0.5}
+    none = copy.deepcopy(base)
+    del none["train"]["completion_check"]
+    assert stage_hash(only, "cvae", upstream="d") == stage_hash(none, "cvae", upstream="d")

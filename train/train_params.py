@@ -21,12 +21,21 @@ def train_section(params: dict, params_path=None) -> dict:
     return tc
 
 
+SAMPLING_ONLY = ("latent_scale",)
+"""``train.completion_check`` keys that change how a generator's samples are drawn and nothing it
+was fitted with: the generators' own hash leaves them out (so setting one does not refuse the
+saved generators), the labels' hash keeps them."""
+
+
 def stage_hash(params: dict, *sections: str, upstream: str | None = None) -> str:
     """Hash of ``train.seed``, ``train.cloud_points``, ``train.encoder`` and the named
     ``train`` sections, plus the hash of what the stage consumed (``upstream``). The stages that
-    certify completions (``cvae``, ``labels``) also hash ``train.completion_check`` when set."""
+    certify completions (``cvae``, ``labels``) also hash ``train.completion_check`` when set
+    (the generators' without :data:`SAMPLING_ONLY`)."""
     tc = params["train"]
-    extra = {"completion_check": tc["completion_check"]} if tc.get("completion_check") is not None and (
-        {"cvae", "labels"} & set(sections)) else {}
+    check = tc.get("completion_check")
+    if check is not None and "labels" not in sections:
+        check = {k: v for k, v in check.items() if k not in SAMPLING_ONLY} or None
+    extra = {"completion_check": check} if check is not None and ({"cvae", "labels"} & set(sections)) else {}
     return params_hash({"seed": tc["seed"], "cloud_points": tc["cloud_points"], "encoder": tc["encoder"],
                         **{s: tc[s] for s in sections}, **extra, "upstream": upstream})
