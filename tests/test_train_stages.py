@@ -125,19 +125,6 @@ def test_add_an_object_and_retrain(tmp_path, hand, monkeypatch):
     assert again["models"] == {k: {**v, "fit_s": again["models"][k]["fit_s"],
                                    "completions_per_s": again["models"][k]["completions_per_s"]}
                                for k, v in c1["models"].items()}
-    # fitted side by side in worker processes: the same weights and figures
-    par = copy.deepcopy(p1)
-    par["executor"] = {"backend": "local", "workers": 2}
-    side = run_train_cvae(par, tmp_path / "datagen", tmp_path / "cvae_par", progress=False)
-    assert side["models"] == {k: {**v, "fit_s": side["models"][k]["fit_s"],
-                                  "completions_per_s": side["models"][k]["completions_per_s"]}
-                              for k, v in c1["models"].items()}
-    assert {w: r["mean"] for w, r in side["completion_feasibility"].items()} == \
-        {w: r["mean"] for w, r in c1["completion_feasibility"].items()}
-    for mode in ("thumb", "index", "both"):
-        a_sd = torch.load(tmp_path / "cvae_again" / f"cvae_{mode}.ckpt", weights_only=False)["state_dict"]
-        b_sd = torch.load(tmp_path / "cvae_par" / f"cvae_{mode}.ckpt", weights_only=False)["state_dict"]
-        assert a_sd.keys() == b_sd.keys() and all(torch.equal(a_sd[k], b_sd[k]) for k in a_sd), mode
     # the standalone evaluation, at the training run's own size, reproduces its figures
     from train.cvae_stage import evaluate_generators
 

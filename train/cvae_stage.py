@@ -21,7 +21,6 @@ from datagen.grasp_check import check_grasps
 from datagen.grasp_library import GraspLibrary
 from datagen.shard_io import read_json_record
 from pregrasp.errors import StageError
-from pregrasp.executor import concurrent_runs, failures, make_executor
 from pregrasp.io.atomic_write import write_json
 from train.completion import CompletionCheck, checked_completions, dataset_cell, generators_for, given_fingers
 from train.cvae import MODES, CvaeConfig
@@ -165,74 +164,45 @@ def _split(ds, params: dict, tc: dict, cc: dict, manifests_root=None):
                       list(cc.get("holdout_objects") or []), float(cc["holdout_fraction"]), int(tc["seed"]))
 
 
-def _stage_inputs(params: dict, dataset_dir: Path, params_path=None, manifests_root=None):
-    """(train section, ``train.cvae``, dataset, stage hash, split) of the ``train_cvae`` stage."""
+def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None, manifests_root=None,
+                   progress: bool = True) -> dict:
+    """Train the three generators and write checkpoints and ``metrics.json`` into ``out``."""
     tc = train_section(params, params_path)
     cc = tc["cvae"]
     ds = load_dataset(dataset_dir)
     if len(ds) == 0:
         raise StageError("the dataset holds no grasps", path=Path(dataset_dir) / "dataset.json")
+    phash = stage_hash(params, "cvae", upstream=ds.params_hash)
     split = _split(ds, params, tc, cc, manifests_root)
-    if not (split.split == "train").any():
+    train, seen = split.split == "train", split.split == "seen"
+    if not train.any():
         raise StageError("no training grasps left after the hold-out split", path=params_path,
                          field="train.cvae.holdout_objects")
-    return tc, cc, ds, stage_hash(params, "cvae", upstream=ds.params_hash), split
-
-
-def fit_generator(job: tuple) -> dict:
-    """Fit the generator of one mode and write ``OUT/cvae_<mode>.ckpt``; its metrics entry.
-
-    ``job``: (params, dataset folder, output folder, mode, params path, manifests root, progress),
-    a picklable work item for the stage's executor. Each generator is fitted on one thread with
-    its own seed (``train.seed`` + the mode's index), so its weights are the same whether the
-    three are fitted one after another or side by side in worker processes (tested). Fits are
-    small-batch MLP and PointNet++ work that a second thread speeds up less than a second
-    process does (``pregrasp bench`` figures in the README)."""
-    params, dataset_dir, out, mode, params_path, manifests_root, progress = job
-    import torch as _torch
-
-    _torch.set_num_threads(1)
-    tc, cc, ds, phash, split = _stage_inputs(params, dataset_dir, params_path, manifests_root)
-    seed_all(int(tc["seed"]) + MODES.index(mode))
-    model = LitCvae(encoder=tc["encoder"], cvae={k: cc[k] for k in CvaeConfig.__dataclass_fields__ if k in cc},
-                    mode=mode, lr=float(cc["lr"]), params_hash=phash)
-    model.clouds = torch.as_tensor(split.clouds).float()
-    trainer = make_trainer(f"cvae[{mode}]", int(cc["epochs"]), tc.get("accelerator", "cpu"), progress)
-    t0 = time.perf_counter()
-    trainer.fit(model, _loader(split, split.split == "train", int(cc["batch"]), True, int(tc["seed"])),
-                _loader(split, split.split == "seen", int(cc["batch"]), False, 0))
-    fit_s = time.perf_counter() - t0
-    save_checkpoint(trainer, Path(out) / f"cvae_{mode}.ckpt")
-    model.eval()
-    cm = {k: round(float(v), 6) for k, v in trainer.callback_metrics.items()}
-    return {**cm, "fit_s": round(fit_s, 2), "epochs": int(cc["epochs"]),
-            "completions_per_s": round(sampling_rate(model, split.clouds[0]), 1)}
-
-
-def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None, manifests_root=None,
-                   progress: bool = True) -> dict:
-    """Train the three generators and write checkpoints and ``metrics.json`` into ``out``.
-
-    The generators are fitted by ``params.yaml: executor`` (the local backend fits as many at
-    once as it has workers; see :func:`fit_generator`), then loaded back for the evaluation."""
-    tc, cc, ds, phash, split = _stage_inputs(params, dataset_dir, params_path, manifests_root)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    executor = make_executor(params.get("executor"))
-    parallel = (concurrent_runs(executor, params.get("executor"), len(MODES)) or 1) > 1
-    jobs = [(params, Path(dataset_dir), out, mode, params_path, manifests_root, progress and not parallel)
-            for mode in MODES]
-    fits = executor.map(fit_generator, jobs, desc="generators" if parallel and progress else "", progress=progress)
-    if failures(fits):
-        f = failures(fits)[0]
-        raise StageError(f"fitting the {f.item[3]} generator failed: {f.error}", path=out)
-    models = load_generators(params, out, ds.params_hash)
-    metrics = {"params_hash": phash, "dataset_params_hash": ds.params_hash,
-               "grasps": {k: int((split.split == k).sum()) for k in ("train", "seen", "unseen")},
-               "models": dict(zip(MODES, fits))}
+    clouds = torch.as_tensor(split.clouds).float()
+    models, metrics = {}, {"params_hash": phash, "dataset_params_hash": ds.params_hash,
+                           "grasps": {k: int((split.split == k).sum()) for k in ("train", "seen", "unseen")},
+                           "models": {}}
+    for m_i, mode in enumerate(MODES):
+        seed_all(int(tc["seed"]) + m_i)
+        model = LitCvae(encoder=tc["encoder"], cvae={k: cc[k] for k in CvaeConfig.__dataclass_fields__ if k in cc},
+                        mode=mode, lr=float(cc["lr"]), params_hash=phash)
+        model.clouds = clouds
+        trainer = make_trainer(f"cvae[{mode}]", int(cc["epochs"]), tc.get("accelerator", "cpu"), progress)
+        t0 = time.perf_counter()
+        trainer.fit(model, _loader(split, train, int(cc["batch"]), True, int(tc["seed"])),
+                    _loader(split, seen, int(cc["batch"]), False, 0))
+        fit_s = time.perf_counter() - t0
+        save_checkpoint(trainer, out / f"cvae_{mode}.ckpt")
+        model.eval()
+        cm = {k: round(float(v), 6) for k, v in trainer.callback_metrics.items()}
+        metrics["models"][mode] = {**cm, "fit_s": round(fit_s, 2), "epochs": int(cc["epochs"]),
+                                   "completions_per_s": round(sampling_rate(model, split.clouds[0]), 1)}
+        models[mode] = model
     t0 = time.perf_counter()
-    metrics["completion_feasibility"] = completion_rates({m: g.eval() for m, g in models.items()}, ds, split,
-                                                         params, cc, int(tc["seed"]), manifests_root)
+    metrics["completion_feasibility"] = completion_rates(models, ds, split, params, cc, int(tc["seed"]),
+                                                         manifests_root)
     metrics["completion_eval_s"] = round(time.perf_counter() - t0, 2)
     write_json(out / "metrics.json", metrics)
     return metrics
