@@ -2,10 +2,15 @@
 
 The CVAE is trained against z ~ N(0, I) and samples from it (the paper's 20 latent samples).
 Latent vectors far out in that prior decode to the grasps the decoder saw least of; drawing
-z ~ N(0, s^2 I) with s < 1 (the truncation of the prior used by sampling-based generative models)
-keeps the completions nearer the decoder's typical output, at the cost of their spread.
-``train.completion_check.latent_scale`` sets s for the completion metrics, the score labels and
-the planner (``plan.completion_check``), the same way for each; s = 1 is the trained prior.
+z ~ N(0, s^2 I) with s < 1 (a lowered sampling temperature) keeps the completions nearer the
+decoder's typical output, at the cost of their spread. ``train.completion_check.latent_scale``
+sets s for the completion metrics, the score labels and the planner (``plan.completion_check``),
+the same way for each; s = 1 is the trained prior.
+
+Measured on the paper profile's generators (``pregrasp train cvae-eval --latent-scale 0.5``, the
+same draw): completion feasibility 0.611 / 0.381 (seen / unseen objects) against 0.595 / 0.375
+at 1, the failure shares within 0.02: the misses are the decoder's answer, not the spread, so the
+default stays 1 (docs/history.md).
 """
 
 from __future__ import annotations
