@@ -63,6 +63,7 @@ stages:
       - train/label_mining.py
       - train/completion.py
       - train/cascade.py
+      - train/latent_scale.py
       - train/lit_cvae.py
       - train/cvae.py
       - train/contact_frame.py
