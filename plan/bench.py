@@ -31,7 +31,7 @@ def rollout_ratio(scene, params: dict, n_rollouts: int = 20) -> dict:
 
     pc = params["plan"]
     world = FingertipWorld(scene, FingertipConfig.from_dict(pc.get("fingertip")))
-    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    tri = scene.triangles
     steps = int(pc["steps_per_stage"])
     sim = PathSimulator(world, tri, np.array([[0, 1], [0, 1]]), steps)
     K = int(pc["knots"])

@@ -198,7 +198,7 @@ def scene_graph(scene, sf, top_percent: float, seed: int, tip_radius_m: float | 
     at its initial pose (Algorithm 1: every node scored in context and without). With
     ``tip_radius_m``, in-context queries whose fingertip would start inside an obstacle score 0
     (the rollout would not place it there)."""
-    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    tri = scene.triangles
     cloud_c = sf.cloud(scene.obj.points, scene.object_pose, scene.box_poses, scene.box_half_extents)
     cloud_n = sf.cloud(scene.obj.points, None)
     clear_of = None if tip_radius_m is None else (
@@ -350,7 +350,7 @@ def _plan_scene(scene, models: Models, params: dict, seed: int, progress, rw: Ro
         stats = {"triangles": len(tri), "nodes_all": len(tri) ** 2, "nodes_kept": len(g.nodes),
                  "nodes_vc": int(g.in_vc.sum()), "edges": g.n_edges, "paths_ranked": len(paths)}
     else:  # a hand-picked path: no graph, this path alone
-        tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+        tri = scene.triangles
         paths = [(None, given, ())]
         stats = {"triangles": len(tri), "given_path": given.tolist()}
     t_graph = time.perf_counter() - t0

@@ -271,7 +271,7 @@ def render_probe(scene, row: dict, path) -> Path:
                       None if row["pivot_m"] is None else tuple(row["pivot_m"]))
     T0 = scene.object_pose
     T = probe.pose(T0)
-    faces = scene.obj.graph_vertices[scene.obj.graph_faces]
+    faces = scene.triangles
     tri, tri0 = faces @ T[:3, :3].T + T[:3, 3], faces @ T0[:3, :3].T + T0[:3, 3]
     fig = plt.figure(figsize=(6.4, 5.2))
     ax = fig.add_subplot(projection="3d")

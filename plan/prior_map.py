@@ -93,7 +93,7 @@ def prior_map(scene, cvae: dict, cloud_points: int, reach: np.ndarray, dataset_c
     drawn at random with ``seed``. The prior is built as the planner builds it
     (:func:`plan.planner.scene_prior`), enabled whatever ``plan.closure_prior.enabled`` says."""
     prior = scene_prior(scene, cvae, cloud_points, reach, params, seed, force=True)
-    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    tri = scene.triangles
     rng = np.random.default_rng(seed)
     q = node_queries(tri, rng)  # (F, F, 15, 6): placements of thumb only, index only, both
     F, _, per, _ = q.shape
@@ -139,7 +139,7 @@ def render_prior_map(pm: PriorMap, scene, path: Path) -> Path:
     from plan.scene_figure import cube_limits, draw_boxes, save_with_colourbar
 
     T = scene.object_pose
-    tri = scene.obj.graph_vertices[scene.obj.graph_faces] @ T[:3, :3].T + T[:3, 3]
+    tri = scene.triangles @ T[:3, :3].T + T[:3, 3]
     fig = plt.figure(figsize=(6.4, 5.2))
     ax = fig.add_subplot(projection="3d")
     cmap = plt.get_cmap("viridis")

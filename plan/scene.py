@@ -26,6 +26,13 @@ class Scene:
     boxes: list[Box]
 
     @property
+    def triangles(self) -> np.ndarray:
+        """(F, 3, 3) the object's contact-graph mesh as triangles, object frame, metres (the order
+        of :attr:`~pregrasp.geometry.processed_object.ProcessedObject.graph_faces`: the ids of a
+        contact path's triangles)."""
+        return self.obj.graph_vertices[self.obj.graph_faces]
+
+    @property
     def box_poses(self) -> np.ndarray:
         return np.stack([b.pose for b in self.boxes])
 

@@ -13,7 +13,7 @@ def scene_triangles(scene, tip_radius_m: float) -> list[dict]:
     """One row per triangle of ``scene``'s object mesh (:attr:`graph_faces` order, the ids of
     ``plan.path``): ``id``, ``centre_m`` and ``normal`` in the world frame at the start pose,
     and ``clear``: a fingertip of ``tip_radius_m`` on the centre stays out of every box."""
-    tri = scene.obj.graph_vertices[scene.obj.graph_faces]
+    tri = scene.triangles
     T = scene.object_pose
     centre = tri.mean(1)
     clear = placements_clear(tri, centre[:, None], T, scene.boxes, tip_radius_m, BLOCKED_OVERLAP_M)[:, 0]
