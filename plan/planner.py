@@ -31,7 +31,7 @@ from pregrasp.errors import ManifestError, SimulationError
 from pregrasp.feasibility.wrench_config import WrenchConfig
 from pregrasp.geometry.point_cloud import surface_points
 from train.clouds import object_cloud
-from train.completion import CompletionCheck, certify_completions, complete, contact_mask, given_fingers
+from train.completion import CompletionCheck, certify_completions, complete_with_hands, contact_mask, given_fingers
 
 
 @dataclass
@@ -157,12 +157,13 @@ def complete_at(scene, models: Models, contacts: np.ndarray, active: np.ndarray,
         return None, None, np.zeros(n, bool), None, {}
     cloud = object_cloud(scene.obj.points, models.cloud_points, 0)
     c = np.asarray(contacts)
-    tips = complete(models.cvae[mode], cloud, c[None, 0], c[None, 1], n, seed)[0]
+    tips, hands = complete_with_hands(models.cvae[mode], cloud, c[None, 0], c[None, 1], n, seed)
+    tips, hands = tips[0], None if hands is None else hands[0]
     act = np.broadcast_to(contact_mask(models.cvae[mode]), (n, 5))
     tips = np.where(act[..., None], tips, 0.0)
     cell = scene_cell(scene, pose, seed, params) if cell is None else cell
     res = certify_completions(cell, tips, act, np.broadcast_to(given_fingers(mode), (n, 5)), restarts, seed,
-                              models.library, plan_completion_check(params), closure="any3")
+                              models.library, plan_completion_check(params), closure="any3", hands=hands)
     q = res.hand_q[int(np.argmax(res.feasible))] if res.feasible.any() else None
     failures = Counter(str(r) for r, ok in zip(res.reason, res.feasible) if not ok)
     return mode, tips, res.feasible, q, dict(sorted(failures.items()))

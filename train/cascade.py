@@ -33,28 +33,36 @@ class CascadeGenerator:
         self.fingers = single.fingers
         self.contacts = single.contacts
 
+    @property
+    def decodes_hands(self) -> bool:
+        return bool(getattr(self.pair, "decodes_hands", False))
+
     def eval(self) -> "CascadeGenerator":
         self.single.eval(), self.pair.eval()
         return self
 
     @torch.no_grad()
     def complete(self, cloud: torch.Tensor, thumb: torch.Tensor, index: torch.Tensor, n: int,
-                 generator: torch.Generator | None = None, latent_scale: float = 1.0) -> torch.Tensor:
+                 generator: torch.Generator | None = None, latent_scale: float = 1.0, with_hand: bool = False):
         """``n`` five-finger completions (B, n, 5, 3) for B conditions (thumb, index (B, 3), the
         absent one any value) on one cloud (N, 3), object frame, metres; ``latent_scale`` applies
-        to both generators' samples."""
+        to both generators' samples. ``with_hand``: also the pair generator's decoded hands
+        (:meth:`train.lit_cvae.LitCvae.complete`)."""
         first = self.single.complete(cloud, thumb, index, n, generator, latent_scale)  # (B, n, 5, 3)
         B = first.shape[0]
         if B == 0:
-            return first
+            return (first, None) if with_hand else first
         absent = 1 if self.mode == "thumb" else 0
         guess = first[:, :, absent].reshape(-1, 3)
         pts = cloud[:, :3].to(guess.dtype)
         guess = pts[torch.cdist(guess, pts).argmin(-1)]  # onto the surface the cloud samples
         given = (thumb if self.mode == "thumb" else index).to(guess.dtype).repeat_interleave(n, 0)
         t, i = (given, guess) if self.mode == "thumb" else (guess, given)
-        out = self.pair.complete(cloud, t, i, 1, generator, latent_scale)[:, 0]  # (B n, 5, 3)
-        return out.reshape(B, n, 5, 3)
+        out, hands = self.pair.complete(cloud, t, i, 1, generator, latent_scale, with_hand=True)  # (B n, 1, ...)
+        out = out[:, 0].reshape(B, n, 5, 3)
+        if not with_hand:
+            return out
+        return out, None if hands is None else hands[:, 0].reshape(B, n, -1)
 
 
 def cascaded(models: dict) -> dict:

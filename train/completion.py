@@ -20,6 +20,7 @@ from datagen.grasp_refine import RefineConfig, refine_grasps
 from datagen.surface_projection import PROJECTIONS
 from pregrasp.config_dict import config_from_dict
 from pregrasp.errors import ManifestError
+from train.hand_fk import hand_starts
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,10 @@ class CompletionCheck:
     """The spread of the latent samples, z ~ N(0, latent_scale^2 I) (:mod:`train.latent_scale`;
     1: the prior the generators were trained against). Like ``cascade`` it changes how
     completions are made."""
+    hand_start: bool = True
+    """With generators that decode a hand (``train.cvae.hand_decoder``): the decoded hand is one
+    of the check's IK starts (in place of one opposition guess). It changes where the search
+    starts, not what it certifies."""
 
     @classmethod
     def from_dict(cls, d: dict | None, section: str = "train.completion_check") -> "CompletionCheck":
@@ -64,10 +69,12 @@ class CompletionCheck:
 
 def certify_completions(cell: PreparedCell, tips: np.ndarray, active: np.ndarray, fixed: np.ndarray,
                         restarts: int, seed: int, library=None, check: CompletionCheck = CompletionCheck(),
-                        closure: str = "all") -> CheckResult:
+                        closure: str = "all", hands: np.ndarray | None = None) -> CheckResult:
     """The check of K completions (K, 5, 3) object frame; ``active`` (K, 5) contacting fingers,
-    ``fixed`` (K, 5) the given (conditioning) ones, which refinement never moves."""
-    q0 = None
+    ``fixed`` (K, 5) the given (conditioning) ones, which refinement never moves; ``hands``
+    (K, J + 12) the generator's decoded hands in the object frame, or None (see
+    :attr:`CompletionCheck.hand_start`)."""
+    q0 = hand_starts(hands, cell.T) if hands is not None and check.hand_start else None
     if check.refine:
         r = refine_grasps(cell, tips, active, fixed, RefineConfig(rounds=check.refine_rounds,
                                                                   max_slide_m=check.refine_max_slide_m),
@@ -109,9 +116,19 @@ def contact_mask(model) -> np.ndarray:
 
 def complete(model, cloud: np.ndarray, thumb: np.ndarray, index: np.ndarray, n: int, seed: int) -> np.ndarray:
     """(B, n, 5, 3) completions from ``model`` (a LitCvae) for conditions thumb, index (B, 3)."""
+    return complete_with_hands(model, cloud, thumb, index, n, seed)[0]
+
+
+def complete_with_hands(model, cloud: np.ndarray, thumb: np.ndarray, index: np.ndarray, n: int,
+                        seed: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """:func:`complete`, and the decoded hands (B, n, J + 12) object frame where ``model`` decodes
+    them (``decodes_hands``), else None; the completions are the same either way."""
     g = torch.Generator().manual_seed(int(seed))
-    out = model.complete(torch.as_tensor(cloud), torch.as_tensor(thumb), torch.as_tensor(index), n, g)
-    return out.double().numpy()
+    args = (torch.as_tensor(cloud), torch.as_tensor(thumb), torch.as_tensor(index), n, g)
+    if not getattr(model, "decodes_hands", False):
+        return model.complete(*args).double().numpy(), None
+    out, hands = model.complete(*args, with_hand=True)
+    return out.double().numpy(), hands.double().numpy()
 
 
 def checked_completions(model, cell: PreparedCell, cloud: np.ndarray, thumb: np.ndarray, index: np.ndarray,
@@ -120,13 +137,14 @@ def checked_completions(model, cell: PreparedCell, cloud: np.ndarray, thumb: np.
     """``n`` sampled completions per condition checked in ``cell`` (``closure``: see
     :func:`datagen.grasp_check.check_grasps`): (B, n) bool feasible, (B, n) str the first failed
     criterion ('' where feasible)."""
-    tips = complete(model, cloud, thumb, index, n, seed)
+    tips, hands = complete_with_hands(model, cloud, thumb, index, n, seed)
     B = len(tips)
     active = np.broadcast_to(contact_mask(model), (B * n, 5))
     tips = tips.reshape(B * n, 5, 3).copy()
     tips[~active] = 0.0  # the token of an absent finger is no position
     fixed = np.broadcast_to(given_fingers(model.mode), (B * n, 5))
-    res = certify_completions(cell, tips, active, fixed, restarts, seed, library, check, closure)
+    res = certify_completions(cell, tips, active, fixed, restarts, seed, library, check, closure,
+                              None if hands is None else hands.reshape(B * n, -1))
     return res.feasible.reshape(B, n), res.reason.reshape(B, n)
 
 

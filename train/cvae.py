@@ -23,6 +23,7 @@ from torch import nn
 from pregrasp.config_dict import config_from_dict
 from pregrasp.errors import ManifestError
 from train.contact_frame import GRID_FEATURES
+from train.hand_fk import HandFK, HandPose, rotation_6d
 from train.point_ops import ball_query, gather
 from train.pointnet2 import EncoderConfig, PointNet2Encoder, mlp
 from train.rotations import ROTATION_KINDS
@@ -120,6 +121,15 @@ class CvaeConfig:
     """With ``contact_frame``: the depth maps' cell sizes (m), one 7 x 7 map per size, all
     centred on the contact (a larger cell sees more of the object around the hand)."""
 
+    hand_decoder: bool = False
+    """Decode a hand (wrist pose and finger joints within their limits) and give its fingertips
+    by forward kinematics (:mod:`train.hand_fk`), instead of free fingertip positions: every
+    completion is then a shape the hand can take. Trained on the fingertips (the given ones too:
+    the decoded hand must touch them) and on the dataset's joint values (``joint_weight``)."""
+    joint_weight: float = 0.01
+    """With ``hand_decoder``: weight of the squared finger-joint error (square radians, summed over
+    the joints) against the dataset's certified hand, beside ``tip_weight`` x the fingertips'."""
+
     @classmethod
     def from_dict(cls, d: dict | None) -> "CvaeConfig":
         cfg = config_from_dict(cls, d, "train.cvae", strict=False)
@@ -132,8 +142,11 @@ class CvaeConfig:
 class GraspCVAE(nn.Module):
     """q(z | O, c, y) and p(y | O, c, z) with a shared PointNet++ cloud encoder."""
 
-    def __init__(self, enc: EncoderConfig, cfg: CvaeConfig, n_out: int = 3):
-        """``n_out`` predicted fingertips (3, or 4 when the absent finger is predicted too)."""
+    def __init__(self, enc: EncoderConfig, cfg: CvaeConfig, n_out: int = 3, fingers: tuple[int, ...] | None = None,
+                 fk: "HandFK | None" = None):
+        """``n_out`` predicted fingertips (3, or 4 when the absent finger is predicted too);
+        with ``hand_decoder``, ``fingers`` (their indices, thumb 0 .. little 4) and ``fk`` (the
+        hand's :class:`~train.hand_fk.HandFK`) are required."""
         super().__init__()
         self.cfg = cfg
         self.n_out = int(n_out)
@@ -141,7 +154,27 @@ class GraspCVAE(nn.Module):
         f = enc.out_dim + (GRID_FEATURES * len(cfg.grid_cell_m) if cfg.contact_frame else 0)
         d = 3 * self.n_out
         self.posterior = mlp([f + 8 + d, *cfg.hidden, 2 * cfg.latent], last_relu=False)
+        self.fk = None
+        if cfg.hand_decoder:
+            if fk is None or fingers is None or len(fingers) != self.n_out:
+                raise ValueError("a hand decoder needs the hand's kinematics and the predicted fingers")
+            self.fk, self.fingers = fk, tuple(fingers)
+            d = 9 + fk.n_joints  # wrist position, wrist rotation (6D), finger joints
         self.decoder = mlp([f + 8 + cfg.latent, *cfg.hidden, d], last_relu=False)
+
+    def decode(self, x: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, HandPose | None]:
+        """(predicted fingertips (..., 3 n_out) metres, the decoded hand or None) for decoder
+        inputs x (..., F + 8 + latent) and output offsets a (..., 3 n_out) metres (all in the
+        frame the generator works in)."""
+        out = self.decoder(x)
+        if self.fk is None:
+            return out * POSITION_SCALE_M + a, None
+        t = out[..., :3] * POSITION_SCALE_M + a[..., :3]
+        rot = rotation_6d(out[..., 3:9])
+        joints = self.fk.joints_from_unit(out[..., 9:])
+        tips = (rot[..., None, :, :] @ self.fk(joints)[..., None])[..., 0] + t[..., None, :]  # (..., 5, 3)
+        hand = HandPose(rot, t, joints, tips)
+        return tips[..., list(self.fingers), :].flatten(-2), hand
 
     def encode_clouds(self, clouds: torch.Tensor) -> torch.Tensor:
         """Cloud features (U, F + 3) for clouds (U, N, 3): the encoding, then the centre its frame
@@ -181,7 +214,8 @@ class GraspCVAE(nn.Module):
         code, c, a = self._inputs(feat, cond)
         mu, logvar = self.posterior(torch.cat([code, c, (target - a) / POSITION_SCALE_M], -1)).chunk(2, -1)
         z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar)
-        return self.decoder(torch.cat([code, c, z], -1)) * POSITION_SCALE_M + a, mu, logvar
+        recon, hand = self.decode(torch.cat([code, c, z], -1), a)
+        return recon, mu, logvar, hand
 
     def loss(self, recon, target, mu, logvar) -> tuple[torch.Tensor, dict]:
         """tip_weight x squared fingertip error (square metres, summed over the 9 coordinates)
@@ -196,16 +230,37 @@ class GraspCVAE(nn.Module):
         loss = self.cfg.tip_weight * tip + self.cfg.kl_weight * kl
         return loss, {"tip_mse": tip.detach(), "kl": kl.detach()}
 
+    def hand_loss(self, hand: HandPose, cond: torch.Tensor, joints: torch.Tensor, rot: torch.Tensor,
+                  pos: torch.Tensor) -> tuple[torch.Tensor, dict]:
+        """With ``hand_decoder``, against the certified hand: tip_weight x (squared error of the
+        decoded hand's given fingertips against the condition (B, 6) + squared wrist position
+        error against ``pos`` (B, 3)) (square metres) + joint_weight x (squared finger-joint
+        error against ``joints`` (B, J) (square radians) + squared Frobenius error of the wrist
+        rotation against ``rot`` (B, 3, 3)), each summed per grasp, averaged over the batch."""
+        present = given(cond)[..., 0]  # (B, 2)
+        err = ((hand.tips[:, :2] - cond.reshape(-1, 2, 3)) ** 2).sum(-1)
+        tip = torch.where(present, err, torch.zeros_like(err)).sum(-1).mean()
+        wrist = ((hand.pos - pos) ** 2).sum(-1).mean()
+        joint = ((hand.joints - joints) ** 2).sum(-1).mean()
+        turn = ((hand.rot - rot) ** 2).sum((-1, -2)).mean()
+        loss = self.cfg.tip_weight * (tip + wrist) + self.cfg.joint_weight * (joint + turn)
+        return loss, {"given_mse": tip.detach(), "wrist_mse": wrist.detach(), "joint_mse": joint.detach(),
+                      "rot_mse": turn.detach()}
+
     @torch.no_grad()
     def sample(self, feat: torch.Tensor, cond: torch.Tensor, n: int, generator: torch.Generator | None = None,
-               latent_scale: float = 1.0) -> torch.Tensor:
+               latent_scale: float = 1.0, with_hand: bool = False):
         """``n`` completions (B, n, n_out, 3) (the predicted fingers, object frame) per condition row
         (B, 6), for features (B, F + 3) from :meth:`encode_clouds`; z ~ N(0, latent_scale^2 I)
-        (1: the prior the CVAE was trained against; the same random draw at every scale)."""
+        (1: the prior the CVAE was trained against; the same random draw at every scale).
+        ``with_hand``: also the decoded hands (:class:`HandPose`, leading shape (B, n); None
+        without ``hand_decoder``)."""
         B = cond.shape[0]
         z = torch.randn(B, n, self.cfg.latent, generator=generator, dtype=cond.dtype)
         if latent_scale != 1.0:
             z = z * latent_scale
         code, c, a = self._inputs(feat, cond)
         x = torch.cat([code[:, None].expand(-1, n, -1), c[:, None].expand(-1, n, -1), z], -1)
-        return (self.decoder(x) * POSITION_SCALE_M + a[:, None]).reshape(B, n, self.n_out, 3)
+        y, hand = self.decode(x, a[:, None].expand(-1, n, -1))
+        y = y.reshape(B, n, self.n_out, 3)
+        return (y, hand) if with_hand else y

@@ -35,7 +35,8 @@ from train.train_params import stage_hash, train_section
 def _loader(split, mask, batch: int, shuffle: bool, seed: int) -> DataLoader | None:
     if not mask.any():
         return None
-    data = TensorDataset(torch.as_tensor(split.cloud_idx[mask]), torch.as_tensor(split.tips[mask]).float())
+    data = TensorDataset(torch.as_tensor(split.cloud_idx[mask]), torch.as_tensor(split.tips[mask]).float(),
+                         torch.as_tensor(split.hands[mask]).float())
     return DataLoader(data, batch_size=batch, shuffle=shuffle, generator=torch.Generator().manual_seed(seed))
 
 

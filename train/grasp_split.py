@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from train.hand_fk import hand_rows
 from train.object_clouds import ObjectBank, scale_key
 
 
@@ -18,6 +19,7 @@ class GraspSplit:
     cloud_idx: np.ndarray  # (n,) into clouds
     tips: np.ndarray  # (n, 5, 3) object frame, thumb..little
     split: np.ndarray  # (n,) 'train' | 'seen' | 'unseen'
+    hands: np.ndarray | None = None  # (n, J + 12) the certified hands, object frame (train.hand_fk.hand_rows)
 
 
 def make_split(ds, bank: ObjectBank, n_points: int, holdout_objects: list[str], holdout_fraction: float,
@@ -33,4 +35,5 @@ def make_split(ds, bank: ObjectBank, n_points: int, holdout_objects: list[str], 
     split = np.where(rng.random(len(keys)) < holdout_fraction, "seen", "train").astype("<U6")
     split[np.isin(ds.object_id, list(holdout_objects))] = "unseen"
     return GraspSplit(clouds=clouds, cloud_keys=uniq, cloud_idx=cloud_idx, tips=np.asarray(ds.contacts, float),
-                      split=split)
+                      split=split,
+                      hands=hand_rows(np.asarray(ds.hand_q, float), np.asarray(ds.object_pose, float)))

@@ -29,15 +29,20 @@ class ScaledPrior:
         self.model, self.scale = model, float(scale)
         self.mode, self.fingers, self.contacts = model.mode, model.fingers, model.contacts
 
+    @property
+    def decodes_hands(self) -> bool:
+        return bool(getattr(self.model, "decodes_hands", False))
+
     def eval(self) -> "ScaledPrior":
         self.model.eval()
         return self
 
     @torch.no_grad()
     def complete(self, cloud: torch.Tensor, thumb: torch.Tensor, index: torch.Tensor, n: int,
-                 generator: torch.Generator | None = None) -> torch.Tensor:
-        """The wrapped generator's completions (B, n, 5, 3), object frame, metres, with z scaled."""
-        return self.model.complete(cloud, thumb, index, n, generator, latent_scale=self.scale)
+                 generator: torch.Generator | None = None, with_hand: bool = False):
+        """The wrapped generator's completions (B, n, 5, 3), object frame, metres, with z scaled
+        (and with ``with_hand`` its decoded hands, :meth:`train.lit_cvae.LitCvae.complete`)."""
+        return self.model.complete(cloud, thumb, index, n, generator, latent_scale=self.scale, with_hand=with_hand)
 
 
 def scaled(models: dict, scale: float) -> dict:

@@ -7,6 +7,7 @@ import torch
 
 from train.contact_frame import contact_frames, depth_grid, principal_axis
 from train.cvae import CvaeConfig, GraspCVAE, condition, predicted_fingers
+from train.hand_fk import HandFK, hand_rows_from, wrist_points, wrist_pose
 from train.pointnet2 import EncoderConfig
 from train.principal_frame import from_frame, principal_frame, to_frame
 from train.rotations import random_rotation
@@ -25,7 +26,14 @@ class LitCvae(L.LightningModule):
         self.mode = mode
         cfg = CvaeConfig.from_dict(cvae)
         self.fingers = predicted_fingers(mode, cfg.predict_absent)
-        self.net = GraspCVAE(EncoderConfig.from_dict(encoder), cfg, n_out=len(self.fingers))
+        fk = None
+        if cfg.hand_decoder:
+            from pregrasp.hand.hand_model import load_hand
+
+            hand = load_hand()
+            fk = HandFK(hand.kinematics, hand.meta.lower_np, hand.meta.upper_np)
+        self.net = GraspCVAE(EncoderConfig.from_dict(encoder), cfg, n_out=len(self.fingers), fingers=self.fingers,
+                             fk=fk)
         self.clouds = None
 
     @property
@@ -44,8 +52,11 @@ class LitCvae(L.LightningModule):
         return x if self._frames is None else to_frame(x, self._frames[0][rows], self._frames[1][rows])
 
     def _step(self, batch, stage: str, rot: torch.Tensor | None = None):
-        """Loss of one batch; ``rot`` (3, 3) turns its clouds and fingertips first."""
-        idx, tips = batch
+        """Loss of one batch (cloud index (B,), tips (B, 5, 3)[, finger joints (B, J)]); ``rot``
+        (3, 3) turns its clouds and fingertips first."""
+        idx, tips = batch[:2]
+        if len(batch) > 2:  # the certified hand's wrist, as points, through every change of frame the tips take
+            tips = torch.cat([tips, wrist_points(batch[2].to(tips.dtype))], 1)
         turn = (lambda x: x) if rot is None else (lambda x: x @ rot.to(x.dtype).T)
         tips = turn(self._into_frames(tips, idx))
         cond = condition(tips[:, 0], tips[:, 1], self.mode)
@@ -61,8 +72,20 @@ class LitCvae(L.LightningModule):
             u, inv = torch.unique(idx, return_inverse=True)
             feat = self.net.encode_clouds(turn(self._into_frames(self.clouds[u], u)))[inv]
         target = tips[:, list(self.fingers)].reshape(len(tips), -1)
-        recon, mu, logvar = self.net(feat, cond, target)
+        recon, mu, logvar, hand = self.net(feat, cond, target)
         loss, parts = self.net.loss(recon, target, mu, logvar)
+        if hand is not None:
+            if len(batch) < 3:
+                raise ValueError("a hand decoder trains on batches with the dataset's finger joints")
+            extra, hparts = self.net.hand_loss(hand, cond, batch[2][:, :hand.joints.shape[-1]].to(recon.dtype),
+                                               *wrist_pose(tips[:, 5:]))
+            loss = loss + extra
+            self.log(f"{stage}_given_rmse_mm", 1e3 * torch.sqrt(hparts["given_mse"] / 3), on_epoch=True,
+                     on_step=False, batch_size=len(tips))
+            self.log(f"{stage}_wrist_rmse_mm", 1e3 * torch.sqrt(hparts["wrist_mse"] / 3), on_epoch=True,
+                     on_step=False, batch_size=len(tips))
+            self.log(f"{stage}_joint_rmse_rad", torch.sqrt(hparts["joint_mse"] / hand.joints.shape[-1]),
+                     on_epoch=True, on_step=False, batch_size=len(tips))
         self.log(f"{stage}_loss", loss, prog_bar=True, on_epoch=True, on_step=False, batch_size=len(tips))
         self.log(f"{stage}_tip_rmse_mm", 1e3 * torch.sqrt(parts["tip_mse"] / 3), on_epoch=True, on_step=False,
                  batch_size=len(tips))
@@ -81,24 +104,31 @@ class LitCvae(L.LightningModule):
 
     @torch.no_grad()
     def complete(self, cloud: torch.Tensor, thumb: torch.Tensor, index: torch.Tensor, n: int,
-                 generator: torch.Generator | None = None, latent_scale: float = 1.0) -> torch.Tensor:
+                 generator: torch.Generator | None = None, latent_scale: float = 1.0, with_hand: bool = False):
         """``n`` five-finger completions (B, n, 5, 3) for B conditions on one cloud (N, 3): the
         given thumb/index (B, 3) each and the sampled fingers (:attr:`fingers`); an absent finger
         that is not predicted is returned as the invalid token. Object frame, metres.
-        ``latent_scale``: the spread of the latent samples (:meth:`train.cvae.GraspCVAE.sample`)."""
+        ``latent_scale``: the spread of the latent samples (:meth:`train.cvae.GraspCVAE.sample`).
+        ``with_hand``: also the decoded hands (B, n, J + 12) in the object frame
+        (:func:`train.hand_fk.hand_rows` layout), None without ``hand_decoder``."""
         cond = condition(thumb.float(), index.float(), self.mode)
         if len(cond) == 0:
-            return torch.zeros(0, n, 5, 3)
+            out = torch.zeros(0, n, 5, 3)
+            hands = None if self.net.fk is None else torch.zeros(0, n, self.net.fk.n_joints + 12)
+            return (out, hands) if with_hand else out
         cloud = cloud.float()
         if self.net.cfg.principal_frame:  # complete in the cloud's principal frame, answer in the object's
             c, r = principal_frame(cloud[None, :, :3])
-            local = self._complete(to_frame(cloud[None], c, r)[0], to_frame(thumb.float()[None], c, r)[0],
-                                   to_frame(index.float()[None], c, r)[0], n, generator, latent_scale)
+            local, hands = self._complete(to_frame(cloud[None], c, r)[0], to_frame(thumb.float()[None], c, r)[0],
+                                          to_frame(index.float()[None], c, r)[0], n, generator, latent_scale)
             out = self._complete_output(cond, n)
             out[:, :, list(self.fingers)] = from_frame(local[:, :, list(self.fingers)], c.expand(len(cond), 3),
                                                        r.expand(len(cond), 3, 3))
-            return out
-        return self._complete(cloud, thumb.float(), index.float(), n, generator, latent_scale)
+            if hands is not None:
+                hands = hand_rows_from(hands, c.expand(len(cond), 3), r.expand(len(cond), 3, 3))
+        else:
+            out, hands = self._complete(cloud, thumb.float(), index.float(), n, generator, latent_scale)
+        return (out, hands) if with_hand else out
 
     def _complete_output(self, cond: torch.Tensor, n: int) -> torch.Tensor:
         """(B, n, 5, 3): the conditions' given fingers (or tokens), zeros for the predicted ones."""
@@ -125,17 +155,20 @@ class LitCvae(L.LightningModule):
         cond = condition(thumb, index, self.mode)
         out = self._complete_output(cond, n)
         if len(cond) == 0:
-            return out
+            return out, None
         enc = self.net.encode_clouds(cloud[None])
         clouds = cloud[None].expand(len(cond), -1, -1)
         feat, given_f, (o, r) = self._contact_features(enc.expand(len(cond), -1), clouds,
                                                        principal_axis(cloud[None]).expand(len(cond), -1), cond,
                                                        torch.stack([thumb, index], 1))
-        y = self.net.sample(feat, condition(given_f[:, 0], given_f[:, 1], self.mode), n, generator, latent_scale)
+        y, hand = self.net.sample(feat, condition(given_f[:, 0], given_f[:, 1], self.mode), n, generator,
+                                  latent_scale, with_hand=True)
         out[:, :, list(self.fingers)] = from_frame(y, o, r)
-        return out
+        return out, None if hand is None else hand_rows_from(hand, o, r)
 
     def _complete(self, cloud, thumb, index, n, generator, latent_scale=1.0):
+        """(completions (B, n, 5, 3), decoded hands (B, n, J + 12) or None), both in the frame of
+        ``cloud``."""
         if self.net.cfg.contact_frame:
             return self._complete_in_contact_frames(cloud, thumb, index, n, generator, latent_scale)
         cond = condition(thumb, index, self.mode)
@@ -145,8 +178,13 @@ class LitCvae(L.LightningModule):
         else:
             feat = self.net.encode_clouds(cloud[None]).expand(len(thumb), -1)
         out = self._complete_output(cond, n)
-        out[:, :, list(self.fingers)] = self.net.sample(feat, cond, n, generator, latent_scale)
-        return out
+        out[:, :, list(self.fingers)], hand = self.net.sample(feat, cond, n, generator, latent_scale, with_hand=True)
+        return out, None if hand is None else hand_rows_from(hand)
+
+    @property
+    def decodes_hands(self) -> bool:
+        """Whether completions come with decoded hands (``train.cvae.hand_decoder``)."""
+        return self.net.fk is not None
 
     @property
     def contacts(self) -> "torch.Tensor":
