@@ -64,6 +64,7 @@ stages:
       - train/completion.py
       - train/cascade.py
       - train/latent_scale.py
+      - train/hand_fk.py
       - train/lit_cvae.py
       - train/cvae.py
       - train/contact_frame.py
@@ -131,10 +132,26 @@ stages:
       - train/score_labels.py
       - train/label_mining.py
       - train/completion.py
-      - datagen/grasp_check.py
-      - datagen/surface_projection.py
-      - datagen/grasp_refine.py
+      - train/cascade.py
+      - train/latent_scale.py
+      - train/hand_fk.py
+      - train/lit_cvae.py
+      - train/cvae.py
+      - train/contact_frame.py
+      - train/principal_frame.py
+      - train/pointnet2.py
+      - train/point_ops.py
+      - train/clouds.py
+      - train/object_clouds.py
       - datagen/cell.py
+      - datagen/grasp_check.py
+      - datagen/grasp_refine.py
+      - datagen/grasp_library.py
+      - datagen/surface_projection.py
+      - datagen/contexts.py
+      - datagen/state_contexts.py
+      - pregrasp/feasibility
+      - pregrasp/hand
     params:
       - profile
       - profiles

@@ -132,12 +132,13 @@ def test_dvc_pipeline_declares_assets_stage():
     assert (ROOT / ".dvc").is_dir()
 
 
-def test_dvc_reruns_the_labels_on_every_source_their_hash_covers():
-    """The labels stage keeps its output (resumable): DVC must rerun it on an edit of any file whose
-    source is in the shards' hash, and each such file must exist."""
+@pytest.mark.parametrize("stage", ["score_labels", "score_labels_mined"])
+def test_dvc_reruns_the_labels_on_every_source_their_hash_covers(stage):
+    """The label stages keep their output (resumable): DVC must rerun each on an edit of any file
+    whose source is in the shards' hash, and each such file must exist."""
     from train.score_labels import LABEL_SOURCES, code_version
 
-    deps = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]["score_labels"]["deps"]
+    deps = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"][stage]["deps"]
     for pat in LABEL_SOURCES:
         files = sorted(ROOT.glob(pat))
         assert files, pat

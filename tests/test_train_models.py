@@ -117,7 +117,8 @@ def test_cvae_shapes_and_invalid_token():
     with pytest.raises(ValueError):
         condition(thumb, index, "little")
     feat = net.encode_clouds(_cloud(feat=0)[None, :, :3].expand(5, -1, -1))
-    recon, mu, logvar = net(feat, c, torch.zeros(5, 9))
+    recon, mu, logvar, hand = net(feat, c, torch.zeros(5, 9))
+    assert hand is None  # no hand decoder: fingertips only
     assert recon.shape == (5, 9) and mu.shape == logvar.shape == (5, 3)
     s = net.sample(feat, c, 20, torch.Generator().manual_seed(0))
     assert s.shape == (5, 20, 3, 3) and torch.isfinite(s).all()
@@ -146,7 +147,7 @@ def test_relative_cvae_predicts_offsets_from_the_given_fingers(mode):
         if feats is None:
             feats = net.encode_clouds(_cloud(feat=0)[None, :, :3].expand(4, -1, -1)).detach()
         s = net.sample(feats, c, 6, torch.Generator().manual_seed(0))
-        recon, _, _ = net(feats, c, torch.zeros(4, 9))
+        recon = net(feats, c, torch.zeros(4, 9))[0]
         expect = want[:, None, None].expand(-1, 6, 3, -1) if relative else torch.zeros(4, 6, 3, 3)
         assert torch.allclose(s, expect, atol=1e-7)
         assert torch.allclose(recon.reshape(4, 3, 3), expect[:, 0], atol=1e-7)

@@ -238,7 +238,7 @@ def _current(out: Path, c: LabelCell, phash: str) -> dict | None:
 
 
 LABEL_SOURCES = ("train/score_labels.py", "train/label_mining.py", "train/completion.py", "train/cascade.py",
-                 "train/latent_scale.py",
+                 "train/latent_scale.py", "train/hand_fk.py",
                  "train/lit_cvae.py", "train/cvae.py", "train/contact_frame.py", "train/principal_frame.py",
                  "train/pointnet2.py", "train/point_ops.py", "train/clouds.py", "train/object_clouds.py",
                  "datagen/cell.py", "datagen/grasp_check.py", "datagen/grasp_refine.py", "datagen/grasp_library.py",
