@@ -33,7 +33,8 @@ def _cvae_eval(args) -> int:
                             args.max_grasps, params_path=args.params, other_dataset=args.other_dataset,
                             check_override={**{k: True for k in ("refine", "cascade") if getattr(args, k)},
                                             **({"latent_scale": args.latent_scale}
-                                               if args.latent_scale is not None else {})} or None,
+                                               if args.latent_scale is not None else {}),
+                                            **({"hand_start": False} if args.no_hand_start else {})} or None,
                             splits=tuple(x for x in args.splits.split(",") if x))
     write_json(Path(args.out), m)
     cf = m["completion_feasibility"]
@@ -113,6 +114,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--latent-scale", type=float, default=None,
                    help="draw the latent samples from N(0, s^2 I) (train.completion_check.latent_scale; "
                         "1: the trained prior)")
+    q.add_argument("--no-hand-start", action="store_true",
+                   help="generators that decode a hand: leave the decoded hand out of the check's IK starts "
+                        "(train.completion_check.hand_start)")
     q.set_defaults(func=_cvae_eval)
     q = s.add_parser("labels", help="score labels from CVAE completions checked in context (resumes)")
     common(q)

@@ -205,6 +205,9 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
     metrics["completion_feasibility"] = completion_rates(models, ds, split, params, cc, int(tc["seed"]),
                                                          manifests_root)
     metrics["completion_eval_s"] = round(time.perf_counter() - t0, 2)
+    # as applied, defaults too: the generators' hash leaves the sampling-only keys out, so two
+    # such files can share a hash and still differ in how their figures were drawn
+    metrics["completion_check"] = dataclasses.asdict(CompletionCheck.from_dict(params["train"].get("completion_check")))
     write_json(out / "metrics.json", metrics)
     return metrics
 
