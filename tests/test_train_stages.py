@@ -135,6 +135,9 @@ def test_add_an_object_and_retrain(tmp_path, hand, monkeypatch):
     ev = evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again")
     assert rates(ev["completion_feasibility"]) == rates(again["completion_feasibility"])
     assert ev["completion_check"] == again["completion_check"]  # both record the check they drew with
+    pooled = evaluate_generators({**p1, "executor": {"backend": "local", "workers": 2}}, tmp_path / "datagen",
+                                 tmp_path / "cvae_again")
+    assert rates(pooled["completion_feasibility"]) == rates(ev["completion_feasibility"])  # any backend, same figures
     assert ev["completion_feasibility"]["seen"]["by_mode"]["both"]["grasps"] >= 1
     for b in ev["completion_feasibility"]["seen"]["by_mode"].values():  # every failure has one first reason
         assert abs(sum(b["failures"].values()) - (1 - b["rate"])) < 1e-3, b

@@ -14,15 +14,15 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, TensorDataset
-from tqdm import tqdm
 
 from datagen.dataset import load_dataset
-from datagen.grasp_check import check_grasps
 from datagen.grasp_library import GraspLibrary
 from datagen.shard_io import read_json_record
 from pregrasp.errors import StageError
+from pregrasp.executor import make_executor
 from pregrasp.io.atomic_write import write_json
-from train.completion import CompletionCheck, checked_completions, dataset_cell, generators_for, given_fingers
+from train.completion import CompletionCheck, generators_for, given_fingers
+from train.completion_jobs import RECALL, CheckSettings, run_checks
 from train.cvae import MODES, CvaeConfig
 from train.fitting import make_trainer, save_checkpoint, seed_all
 from train.grasp_split import make_split
@@ -85,18 +85,14 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
     farther than the IK tip tolerance from every training grasp's (:func:`novel_conditions`).
     Only ``splits`` are evaluated; the others are still drawn, so a split's draw is the same
     whichever are asked for. Each mode also gives the share of completions that failed at each
-    criterion of the check (``failures``)."""
+    criterion of the check (``failures``). The checks run on ``params.yaml: executor``
+    (:mod:`train.completion_jobs`), one per grasp and mode however many splits draw the grasp;
+    ``checks_per_s`` is per worker."""
     train = split.split == "train"
     library = GraspLibrary(ds.contacts[train], ds.hand_q[train], ds.object_pose[train], ds.object_id[train])
     rng = np.random.default_rng(seed)
     check = CompletionCheck.from_dict(params["train"].get("completion_check"))
     models = generators_for(models, check)
-    cells: dict = {}  # a rebuilt cell (surface samples, tree, scene) serves every mode and the recall
-
-    def cell_of(key):
-        if key not in cells:
-            cells[key] = dataset_cell(ds.manifest, key, params, manifests_root)
-        return cells[key]
 
     def draw(mask: np.ndarray) -> list[int]:
         rows = []
@@ -106,47 +102,50 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
         cap = int(cc.get("eval_max_grasps", len(rows)))
         return sorted(rng.permutation(rows)[:cap].tolist()) if len(rows) > cap else rows
 
-    def rate(mode: str, rows: list[int], which: str) -> dict:
-        rates, reasons, t0 = [], Counter(), time.perf_counter()
-        for i in tqdm(rows, desc=f"completions {which}/{mode}", leave=False):
-            cell = cell_of(ds.cell_key[i])
-            cloud = split.clouds[split.cloud_idx[i]]
-            f, why = checked_completions(models[mode], cell, cloud, split.tips[i, :1], split.tips[i, 1:2],
-                                         int(cc["samples"]), seed + i, library, int(cc["check_restarts"]), check)
-            rates.append(float(f.mean()))
-            reasons.update(str(r) for r in why[~f])
-        n_done = len(rates) * int(cc["samples"])
-        return {"rate": round(float(np.mean(rates)), 4) if rates else None, "grasps": len(rates),
-                "checks_per_s": round(n_done / max(time.perf_counter() - t0, 1e-9), 2),
+    # every draw first, in one order, so a split's rows do not depend on which splits are asked for
+    drawn = {which: {mode: rows for mode in MODES} for which in ("seen", "unseen")
+             for rows in [draw(split.split == which)]}
+    novel_of_seen = {}
+    if "seen_novel" in splits:
+        seen = split.split == "seen"
+        drawn["seen_novel"] = {}
+        tol = float(params.get("datagen", {}).get("ik", {}).get("tip_tolerance_m", 0.005))
+        for mode in MODES:
+            novel = novel_conditions(ds, split, mode, tol)
+            drawn["seen_novel"][mode] = draw(novel)
+            novel_of_seen[mode] = round(float(novel[seen].mean()), 4) if seen.any() else None
+    # one check per (grasp, mode) and per grasp for the recall, however many splits draw it
+    tasks = {(i, m) for which in splits for m, rows in drawn[which].items() for i in rows}
+    tasks |= {(i, RECALL) for which in splits for rows in drawn[which].values() for i in rows}
+    settings = CheckSettings(models, library, check, ds.manifest, params, int(cc["samples"]), int(cc["check_restarts"]),
+                             seed, manifests_root)
+    executor = make_executor(params.get("executor"))
+    done = run_checks(tasks, ds.cell_key, split.clouds, split.cloud_idx, split.tips, settings, executor,
+                      params.get("executor"))
+
+    def rate(mode: str, rows: list[int]) -> dict:
+        got = [done[(i, mode)] for i in rows]
+        reasons = sum((g[1] for g in got), Counter())
+        n_done = len(got) * int(cc["samples"])
+        return {"rate": round(float(np.mean([g[0] for g in got])), 4) if got else None, "grasps": len(got),
+                "checks_per_s": round(n_done / max(sum(g[2] for g in got), 1e-9), 2),  # per worker
                 "failures": failure_shares(reasons, n_done)}
 
     def summary(by_mode: dict, rows: list[int]) -> dict:
         ok = [m["rate"] for m in by_mode.values() if m["rate"] is not None]
         # the ceiling the check itself puts on these rates: the held-out grasps as they are
-        recall = [bool(check_grasps(cell_of(ds.cell_key[i]), ds.contacts[i:i + 1], restarts=int(cc["check_restarts"]),
-                                    candidates=check.candidates, exposed=check.exposed,
-                                    projection=check.projection,
-                                    seed=seed + i, library=library).feasible[0]) for i in rows]
+        recall = [done[(i, RECALL)][0] for i in rows]
         return {"by_mode": by_mode, "mean": round(float(np.mean(ok)), 4) if ok else None,
                 "check_recall_on_dataset_grasps": round(float(np.mean(recall)), 4) if recall else None}
 
     out: dict = {}
     for which in ("seen", "unseen"):
-        rows = draw(split.split == which)
         if which in splits:
-            out[which] = summary({mode: rate(mode, rows, which) for mode in MODES}, rows)
-    if "seen_novel" not in splits:
-        return out
-    tol = float(params.get("datagen", {}).get("ik", {}).get("tip_tolerance_m", 0.005))
-    by_mode, union = {}, set()
-    seen = split.split == "seen"
-    for mode in MODES:
-        novel = novel_conditions(ds, split, mode, tol)
-        rows = draw(novel)
-        by_mode[mode] = {**rate(mode, rows, "seen_novel"),
-                         "of_seen": round(float(novel[seen].mean()), 4) if seen.any() else None}
-        union.update(rows)
-    out["seen_novel"] = {**summary(by_mode, sorted(union)), "tolerance_m": tol}
+            out[which] = summary({mode: rate(mode, drawn[which][mode]) for mode in MODES}, drawn[which]["thumb"])
+    if "seen_novel" in splits:
+        by_mode = {mode: {**rate(mode, drawn["seen_novel"][mode]), "of_seen": novel_of_seen[mode]} for mode in MODES}
+        union = sorted({i for rows in drawn["seen_novel"].values() for i in rows})
+        out["seen_novel"] = {**summary(by_mode, union), "tolerance_m": tol}
     return out
 
 
