@@ -38,6 +38,7 @@ def predicted_fingers(mode: str, predict_absent: bool) -> tuple[int, ...]:
         raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
     absent = {"thumb": (1,), "index": (0,), "both": ()}[mode] if predict_absent else ()
     return (*absent, 2, 3, 4)
+LR_SCHEDULES = ("constant", "cosine")
 INVALID_TOKEN = 100.0
 POSITION_SCALE_M = 0.1
 """Positions enter and leave the networks in units of 10 cm (unit-scale inputs train well)."""
@@ -127,12 +128,20 @@ class CvaeConfig:
     completion is then a shape the hand can take. Trained on the fingertips (the given ones too:
     the decoded hand must touch them) and on the dataset's joint values (``joint_weight``)."""
     joint_weight: float = 0.01
+    lr_schedule: str = "constant"
+    """``constant`` or ``cosine`` (the learning rate annealed to 0 over the epochs). Measured with
+    the hand decoder at a constant rate: the held-out fingertip error jumps by up to 1.8x from one
+    epoch to the next (thumb alone: 14.3 mm at epoch 19 of 20, 26.0 mm at 20), and the checkpoint
+    is the last epoch's; annealing ends the fit at the bottom of the last descent instead."""
     """With ``hand_decoder``: weight of the squared finger-joint error (square radians, summed over
     the joints) against the dataset's certified hand, beside ``tip_weight`` x the fingertips'."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CvaeConfig":
         cfg = config_from_dict(cls, d, "train.cvae", strict=False)
+        if cfg.lr_schedule not in LR_SCHEDULES:
+            raise ManifestError(f"expected one of {', '.join(LR_SCHEDULES)}, got {cfg.lr_schedule!r}",
+                                field="train.cvae.lr_schedule")
         if cfg.rotation_augment not in ROTATION_KINDS:
             raise ManifestError(f"expected one of {', '.join(ROTATION_KINDS)}, got {cfg.rotation_augment!r}",
                                 field="train.cvae.rotation_augment")
