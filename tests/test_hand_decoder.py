@@ -152,3 +152,19 @@ def test_the_hand_terms_train_and_a_plain_generator_ignores_the_hands(hand):
         loss.backward()
         opt.step()
     assert float(loss) < 0.2 * first
+
+
+@pytest.mark.parametrize("schedule", ["constant", "cosine"])
+def test_the_cosine_schedule_anneals_the_rate_to_zero_over_the_epochs(hand, schedule):
+    from torch.utils.data import DataLoader, TensorDataset
+
+    from train.fitting import make_trainer
+
+    cloud, tips, rows = _data(hand, 16)
+    m = LitCvae(encoder=ENC, cvae={"latent": 2, "hidden": [16], "predict_absent": True, "hand_decoder": True,
+                                   "lr_schedule": schedule}, mode="both", lr=1e-3, params_hash="x")
+    m.clouds = cloud[None]
+    trainer = make_trainer("t", 3, progress=False)
+    trainer.fit(m, DataLoader(TensorDataset(torch.zeros(16, dtype=torch.long), tips, rows), batch_size=8))
+    lr = trainer.optimizers[0].param_groups[0]["lr"]
+    assert lr == pytest.approx(0.0 if schedule == "cosine" else 1e-3, abs=1e-12)
