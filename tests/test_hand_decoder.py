@@ -108,10 +108,11 @@ def _data(hand, n=32, seed=0):
     return cloud, tips, rows
 
 
-@pytest.mark.parametrize("contact_frame", [False, True])
-def test_a_decoded_completion_is_the_fingertips_of_a_hand_in_its_limits(hand, contact_frame):
+@pytest.mark.parametrize("frame", ["object", "contact", "principal"])
+def test_a_decoded_completion_is_the_fingertips_of_a_hand_in_its_limits(hand, frame):
     m = LitCvae(encoder=ENC, cvae={"latent": 3, "hidden": [32], "predict_absent": True, "hand_decoder": True,
-                                   "contact_frame": contact_frame}, mode="thumb", lr=1e-3, params_hash="x").eval()
+                                   "contact_frame": frame == "contact", "principal_frame": frame == "principal"},
+                mode="thumb", lr=1e-3, params_hash="x").eval()
     assert m.decodes_hands
     cloud, tips, _ = _data(hand, 4)
     out, hands = m.complete(cloud, tips[:, 0], tips[:, 1], 5, torch.Generator().manual_seed(0), with_hand=True)

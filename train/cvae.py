@@ -126,15 +126,16 @@ class CvaeConfig:
     """Decode a hand (wrist pose and finger joints within their limits) and give its fingertips
     by forward kinematics (:mod:`train.hand_fk`), instead of free fingertip positions: every
     completion is then a shape the hand can take. Trained on the fingertips (the given ones too:
-    the decoded hand must touch them) and on the dataset's joint values (``joint_weight``)."""
+    the decoded hand must touch them) and on the certified hand's wrist pose and joints
+    (:meth:`GraspCVAE.hand_loss`). Measured on the paper profile: worse (README, Models)."""
     joint_weight: float = 0.01
+    """With ``hand_decoder``: weight of the squared finger-joint error (square radians, summed over
+    the joints) against the dataset's certified hand, beside ``tip_weight`` x the fingertips'."""
     lr_schedule: str = "constant"
     """``constant`` or ``cosine`` (the learning rate annealed to 0 over the epochs). Measured with
     the hand decoder at a constant rate: the held-out fingertip error jumps by up to 1.8x from one
     epoch to the next (thumb alone: 14.3 mm at epoch 19 of 20, 26.0 mm at 20), and the checkpoint
     is the last epoch's; annealing ends the fit at the bottom of the last descent instead."""
-    """With ``hand_decoder``: weight of the squared finger-joint error (square radians, summed over
-    the joints) against the dataset's certified hand, beside ``tip_weight`` x the fingertips'."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CvaeConfig":

@@ -137,13 +137,18 @@ def hand_rows(hand_q: np.ndarray, object_pose: np.ndarray) -> np.ndarray:
 
 def hand_rows_from(hand: HandPose, origin: torch.Tensor | None = None, rot: torch.Tensor | None = None) -> torch.Tensor:
     """(B, n, J + 12) :func:`hand_rows` layout for decoded hands of leading shape (B, n), taken out
-    of the frames (origin (B, 3), rot (B, 3, 3)) they were decoded in (coordinates ``(x - origin)
-    @ rot``, :func:`train.principal_frame.to_frame`); None: they are in the object frame already."""
-    R, t = hand.rot, hand.pos
-    if origin is not None:
-        R = rot[:, None] @ R
-        t = t @ rot.transpose(1, 2) + origin[:, None]
-    return torch.cat([hand.joints, R.flatten(-2), t], -1)
+    of the frames (origin (B, 3), rot (B, 3, 3)) they were decoded in (:func:`rows_from_frame`);
+    None: they are in the object frame already."""
+    rows = torch.cat([hand.joints, hand.rot.flatten(-2), hand.pos], -1)
+    return rows if origin is None else rows_from_frame(rows, origin, rot)
+
+
+def rows_from_frame(rows: torch.Tensor, origin: torch.Tensor, rot: torch.Tensor) -> torch.Tensor:
+    """Hand rows (B, n, J + 12) given in frames (origin (B, 3), rot (B, 3, 3)), coordinates
+    ``(x - origin) @ rot`` (:func:`train.principal_frame.to_frame`), in the outer frame."""
+    R = rot[:, None] @ rows[..., -12:-3].unflatten(-1, (3, 3))
+    t = rows[..., -3:] @ rot.transpose(1, 2) + origin[:, None]
+    return torch.cat([rows[..., :-12], R.flatten(-2), t], -1)
 
 
 def hand_starts(hands: np.ndarray, object_pose: np.ndarray) -> np.ndarray:

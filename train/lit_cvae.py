@@ -7,7 +7,7 @@ import torch
 
 from train.contact_frame import contact_frames, depth_grid, principal_axis
 from train.cvae import CvaeConfig, GraspCVAE, condition, predicted_fingers
-from train.hand_fk import HandFK, hand_rows_from, wrist_points, wrist_pose
+from train.hand_fk import HandFK, hand_rows_from, rows_from_frame, wrist_points, wrist_pose
 from train.pointnet2 import EncoderConfig
 from train.principal_frame import from_frame, principal_frame, to_frame
 from train.rotations import random_rotation
@@ -52,8 +52,9 @@ class LitCvae(L.LightningModule):
         return x if self._frames is None else to_frame(x, self._frames[0][rows], self._frames[1][rows])
 
     def _step(self, batch, stage: str, rot: torch.Tensor | None = None):
-        """Loss of one batch (cloud index (B,), tips (B, 5, 3)[, finger joints (B, J)]); ``rot``
-        (3, 3) turns its clouds and fingertips first."""
+        """Loss of one batch (cloud index (B,), tips (B, 5, 3)[, the certified hands (B, J + 12),
+        :func:`train.hand_fk.hand_rows`]); ``rot`` (3, 3) turns its clouds, fingertips and wrists
+        first."""
         idx, tips = batch[:2]
         if len(batch) > 2:  # the certified hand's wrist, as points, through every change of frame the tips take
             tips = torch.cat([tips, wrist_points(batch[2].to(tips.dtype))], 1)
@@ -129,7 +130,7 @@ class LitCvae(L.LightningModule):
             out[:, :, list(self.fingers)] = from_frame(local[:, :, list(self.fingers)], c.expand(len(cond), 3),
                                                        r.expand(len(cond), 3, 3))
             if hands is not None:
-                hands = hand_rows_from(hands, c.expand(len(cond), 3), r.expand(len(cond), 3, 3))
+                hands = rows_from_frame(hands, c.expand(len(cond), 3), r.expand(len(cond), 3, 3))
         else:
             out, hands = self._complete(cloud, thumb.float(), index.float(), n, generator, latent_scale)
         return (out, hands) if with_hand else out
