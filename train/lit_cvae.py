@@ -56,7 +56,7 @@ class LitCvae(L.LightningModule):
         :func:`train.hand_fk.hand_rows`]); ``rot`` (3, 3) turns its clouds, fingertips and wrists
         first."""
         idx, tips = batch[:2]
-        if len(batch) > 2:  # the certified hand's wrist, as points, through every change of frame the tips take
+        if len(batch) > 2 and self.net.fk is not None:  # the certified wrist, as points, through every change of frame
             tips = torch.cat([tips, wrist_points(batch[2].to(tips.dtype))], 1)
         turn = (lambda x: x) if rot is None else (lambda x: x @ rot.to(x.dtype).T)
         tips = turn(self._into_frames(tips, idx))
