@@ -146,6 +146,16 @@ def test_add_an_object_and_retrain(tmp_path, hand, monkeypatch):
     assert rates(only["completion_feasibility"])["unseen"] == rates(ev["completion_feasibility"])["unseen"]
     with pytest.raises(StageError, match="unknown split"):
         evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again", splits=("unsene",))
+    # one refitted generator checked alone: its figures as in the full evaluation, the others absent
+    thumb = evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again", splits=("seen",),
+                                modes=("thumb",))
+    got = rates(thumb["completion_feasibility"])["seen"]
+    full = rates(ev["completion_feasibility"])["seen"]
+    assert thumb["modes"] == ["thumb"] and set(got["by_mode"]) == {"thumb"}
+    assert got["by_mode"]["thumb"] == full["by_mode"]["thumb"]
+    assert got["check_recall_on_dataset_grasps"] == full["check_recall_on_dataset_grasps"]
+    with pytest.raises(StageError, match="unknown mode"):
+        evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again", modes=("thumbs",))
     novel = ev["completion_feasibility"]["seen_novel"]["by_mode"]
     assert all(0 <= b["of_seen"] <= 1 and (b["rate"] is None) == (b["grasps"] == 0) for b in novel.values())
     # generators of this dataset on another (other certification settings): refused, unless asked for

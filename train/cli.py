@@ -35,7 +35,8 @@ def _cvae_eval(args) -> int:
                                             **({"latent_scale": args.latent_scale}
                                                if args.latent_scale is not None else {}),
                                             **({"hand_start": False} if args.no_hand_start else {})} or None,
-                            splits=tuple(x for x in args.splits.split(",") if x))
+                            splits=tuple(x for x in args.splits.split(",") if x),
+                            modes=tuple(x for x in args.modes.split(",") if x))
     write_json(Path(args.out), m)
     cf = m["completion_feasibility"]
     body = ", ".join(f"{k} {v['mean']}" for k, v in cf.items())
@@ -102,6 +103,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--max-grasps", type=int, default=120, help="at most this many per split")
     q.add_argument("--splits", default="seen,unseen,seen_novel",
                    help="comma-separated splits to evaluate (each drawn as in the full evaluation)")
+    q.add_argument("--modes", default="thumb,index,both",
+                   help="comma-separated generators to load and check (the draw is the same whichever)")
     q.add_argument("--other-dataset", action="store_true",
                    help="generators trained on another dataset (compare two chains on this draw; "
                         "the unseen-object split is the clean comparison)")

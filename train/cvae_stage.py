@@ -75,7 +75,7 @@ SPLITS = ("seen", "unseen", "seen_novel")
 
 
 def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int, manifests_root=None,
-                     splits: tuple = SPLITS) -> dict:
+                     splits: tuple = SPLITS, modes: tuple = MODES) -> dict:
     """Feasible fraction of ``cc['samples']`` completions per held-out grasp, per mode and split,
     and the fraction of the held-out grasps themselves that pass the same check (with the same IK
     warm starts from the training grasps): what a perfect generator would score.
@@ -83,10 +83,11 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
     Splits: ``seen`` (held-out grasps of training objects), ``unseen`` (held-out objects) and
     ``seen_novel``: per mode, the held-out grasps of training objects whose given fingers are
     farther than the IK tip tolerance from every training grasp's (:func:`novel_conditions`).
-    Only ``splits`` are evaluated; the others are still drawn, so a split's draw is the same
-    whichever are asked for. Each mode also gives the share of completions that failed at each
-    criterion of the check (``failures``). The checks run on ``params.yaml: executor``
-    (:mod:`train.completion_jobs`), one per grasp and mode however many splits draw the grasp;
+    Only ``splits`` and ``modes`` are evaluated; the others are still drawn, so a split's draw is
+    the same whichever are asked for (the recall is over every drawn grasp of a split either way).
+    Each mode also gives the share of completions that failed at each criterion of the check
+    (``failures``). The checks run on ``params.yaml: executor`` (:mod:`train.completion_jobs`), one
+    per grasp and mode however many splits draw the grasp;
     ``checks_per_s`` is per worker."""
     train = split.split == "train"
     library = GraspLibrary(ds.contacts[train], ds.hand_q[train], ds.object_pose[train], ds.object_id[train])
@@ -115,7 +116,7 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
             drawn["seen_novel"][mode] = draw(novel)
             novel_of_seen[mode] = round(float(novel[seen].mean()), 4) if seen.any() else None
     # one check per (grasp, mode) and per grasp for the recall, however many splits draw it
-    tasks = {(i, m) for which in splits for m, rows in drawn[which].items() for i in rows}
+    tasks = {(i, m) for which in splits for m, rows in drawn[which].items() if m in modes for i in rows}
     tasks |= {(i, RECALL) for which in splits for rows in drawn[which].values() for i in rows}
     settings = CheckSettings(models, library, check, ds.manifest, params, int(cc["samples"]), int(cc["check_restarts"]),
                              seed, manifests_root)
@@ -141,9 +142,9 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
     out: dict = {}
     for which in ("seen", "unseen"):
         if which in splits:
-            out[which] = summary({mode: rate(mode, drawn[which][mode]) for mode in MODES}, drawn[which]["thumb"])
+            out[which] = summary({mode: rate(mode, drawn[which][mode]) for mode in modes}, drawn[which]["thumb"])
     if "seen_novel" in splits:
-        by_mode = {mode: {**rate(mode, drawn["seen_novel"][mode]), "of_seen": novel_of_seen[mode]} for mode in MODES}
+        by_mode = {mode: {**rate(mode, drawn["seen_novel"][mode]), "of_seen": novel_of_seen[mode]} for mode in modes}
         union = sorted({i for rows in drawn["seen_novel"].values() for i in rows})
         out["seen_novel"] = {**summary(by_mode, union), "tolerance_m": tol}
     return out
@@ -214,7 +215,7 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
 def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_per_cell: int | None = None,
                         max_grasps: int | None = None, params_path=None, manifests_root=None,
                         other_dataset: bool = False, check_override: dict | None = None,
-                        splits: tuple = SPLITS) -> dict:
+                        splits: tuple = SPLITS, modes: tuple = MODES) -> dict:
     """Completion feasibility of the saved generators in ``cvae_dir`` on ``dataset_dir``'s hold-out
     split: the split, check and seed of :func:`run_train_cvae`, with ``grasps_per_cell`` and
     ``max_grasps`` (default: ``train.cvae``'s) in place of its evaluation size. The training run's
@@ -229,10 +230,16 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
     ``check_override``: keys of ``train.completion_check`` to evaluate with instead (``{"refine":
     true}``: what refinement would give these generators; ``{"cascade": true}``: the
     single-finger generators cascaded into the pair one, :mod:`train.cascade`). The generators
-    load with the params' own hash, which covers the check they were trained and evaluated with."""
+    load with the params' own hash, which covers the check they were trained and evaluated with.
+
+    ``modes``: only these generators are loaded and checked (one refitted generator against the
+    others' figures of an earlier run: the draw is the same)."""
     bad = sorted(set(splits) - set(SPLITS))
     if bad or not splits:
         raise StageError(f"unknown split(s) {', '.join(bad) or '(none given)'}; valid: {', '.join(SPLITS)}")
+    bad = sorted(set(modes) - set(MODES))
+    if bad or not modes:
+        raise StageError(f"unknown mode(s) {', '.join(bad) or '(none given)'}; valid: {', '.join(MODES)}")
     tc = train_section(params, params_path)
     cc = dict(tc["cvae"])
     if grasps_per_cell is not None:
@@ -247,17 +254,21 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
             raise StageError("generator metrics missing (they name the dataset the generators were trained on)",
                              path=mpath)
         trained_on = read_json_record(mpath, {"dataset_params_hash": str}, format_version=None)["dataset_params_hash"]
-    models = {m: g.eval() for m, g in load_generators(params, Path(cvae_dir), trained_on).items()}
-    split = _split(ds, params, tc, cc, manifests_root)
     check = dict(params["train"].get("completion_check") or {})
     if check_override:
         check.update(check_override)
-        params = {**params, "train": {**params["train"], "completion_check": check}}
     applied = CompletionCheck.from_dict(check)  # an unknown key fails here, naming the field, before the long run
+    load = set(modes) | ({"both"} if applied.cascade else set())  # the cascade completes through the pair one
+    # loaded with the params' own hash, before the override
+    models = {m: g.eval() for m, g in load_generators(params, Path(cvae_dir), trained_on, tuple(load)).items()}
+    split = _split(ds, params, tc, cc, manifests_root)
+    if check_override:
+        params = {**params, "train": {**params["train"], "completion_check": check}}
     t0 = time.perf_counter()
-    rates = completion_rates(models, ds, split, params, cc, int(tc["seed"]), manifests_root, tuple(splits))
+    rates = completion_rates(models, ds, split, params, cc, int(tc["seed"]), manifests_root, tuple(splits),
+                             tuple(m for m in MODES if m in modes))
     return {"completion_feasibility": rates, "eval_grasps_per_cell": int(cc["eval_grasps_per_cell"]),
             "eval_max_grasps": int(cc.get("eval_max_grasps", 0)), "eval_s": round(time.perf_counter() - t0, 2),
             "cvae_dir": str(cvae_dir), "dataset_params_hash": ds.params_hash,
-            "generators_dataset_params_hash": trained_on,
+            "generators_dataset_params_hash": trained_on, "modes": [m for m in MODES if m in modes],
             "completion_check": dataclasses.asdict(applied)}  # as applied, defaults too

@@ -12,10 +12,11 @@ from train.cvae import MODES
 from train.train_params import stage_hash
 
 
-def load_generators(params: dict, cvae_dir: Path, dataset_params_hash: str) -> dict:
-    """Mode -> LitCvae, each checked against ``stage_hash(params, 'cvae', upstream=dataset hash)``."""
+def load_generators(params: dict, cvae_dir: Path, dataset_params_hash: str, modes: tuple = MODES) -> dict:
+    """Mode -> LitCvae for ``modes`` (default all three), each checked against
+    ``stage_hash(params, 'cvae', upstream=dataset hash)``."""
     want = stage_hash(params, "cvae", upstream=dataset_params_hash)
-    return {m: load_model(Path(cvae_dir) / f"cvae_{m}.ckpt", "cvae", expect_hash=want) for m in MODES}
+    return {m: load_model(Path(cvae_dir) / f"cvae_{m}.ckpt", "cvae", expect_hash=want) for m in MODES if m in modes}
 
 
 def load_score(params: dict, score_dir: Path, labels_dir, variant: str):
