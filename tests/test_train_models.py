@@ -362,3 +362,40 @@ def test_the_generators_hash_leaves_out_how_their_samples_are_drawn():
     none = copy.deepcopy(base)
     del none["train"]["completion_check"]
     assert stage_hash(only, "cvae", upstream="d") == stage_hash(none, "cvae", upstream="d")
+
+
+def test_spacing_loss_counts_contacting_pairs_nearer_than_the_margin():
+    """A hand-made case: the given thumb and index 5 mm apart cost (15 - 5 mm)^2; the absent
+    finger's token is no contact; fingers farther than the margin cost nothing; the gradient
+    pushes a near pair apart; and a generator trained with the term logs it."""
+    from train.cvae import CvaeConfig, GraspCVAE, condition
+    from train.lit_cvae import LitCvae
+
+    net = GraspCVAE(SMALL, CvaeConfig(latent=3, hidden=(32,), spacing_margin_m=0.015))
+    thumb, index = torch.zeros(1, 3), torch.tensor([[0.005, 0.0, 0.0]])
+    far = torch.tensor([[0.1, 0.0, 0.0, 0.2, 0.0, 0.0, 0.3, 0.0, 0.0]])
+    both = net.spacing_loss(far, condition(thumb, index, "both"))
+    assert abs(float(both) - 0.010 ** 2) < 1e-9  # float32
+    assert float(net.spacing_loss(far, condition(thumb, index, "thumb"))) == 0.0  # the token is no finger
+    near = far.clone()
+    near[0, 3] = 0.105  # middle and ring 5 mm apart, the given thumb alone
+    near.requires_grad_(True)
+    cost = net.spacing_loss(near, condition(thumb, index, "thumb"))
+    assert abs(float(cost) - 0.010 ** 2) < 1e-9
+    cost.backward()
+    assert near.grad[0, 0] > 0 and near.grad[0, 3] < 0  # descent moves them apart
+    torch.manual_seed(0)
+    cloud = _cloud(feat=0)[:, :3]
+    m = LitCvae(encoder=SMALL.__dict__ | {}, cvae={"latent": 3, "hidden": [32], "spacing_weight": 10.0}, mode="thumb",
+                lr=1e-3, params_hash="x")
+    m.clouds = cloud[None]
+    logged = {}
+    m.log = lambda name, value, **_: logged.__setitem__(name, value)
+    tips = torch.randn(6, 5, 3) * 0.002  # all five within millimetres: every pair is short
+    loss = m._step((torch.zeros(6, dtype=torch.long), tips), "train")
+    assert logged["train_spacing"] > 0 and torch.isfinite(loss)
+    plain = LitCvae(encoder=SMALL.__dict__ | {}, cvae={"latent": 3, "hidden": [32]}, mode="thumb", lr=1e-3,
+                    params_hash="x")
+    plain.clouds, plain.log = cloud[None], (lambda name, value, **_: logged.__setitem__("plain_" + name, value))
+    plain._step((torch.zeros(6, dtype=torch.long), tips), "train")
+    assert "plain_train_spacing" not in logged

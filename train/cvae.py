@@ -136,6 +136,15 @@ class CvaeConfig:
     the hand decoder at a constant rate: the held-out fingertip error jumps by up to 1.8x from one
     epoch to the next (thumb alone: 14.3 mm at epoch 19 of 20, 26.0 mm at 20), and the checkpoint
     is the last epoch's; annealing ends the fit at the bottom of the last descent instead."""
+    spacing_weight: float = 0.0
+    """> 0: also penalize contacting fingertips closer than ``spacing_margin_m`` (given and
+    predicted ones, each pair's squared shortfall in square metres times this weight), on the
+    posterior's reconstruction and on one decode of a prior sample per grasp, which is what
+    sampling returns (:meth:`GraspCVAE.spacing_loss`). The completion check rejects a grasp with
+    two contacts nearer than ``datagen.cell.MIN_CONTACT_SPACING_M`` (12 mm); a decoder unsure
+    where the fingers go puts them near their mean, and so nearer one another than any dataset
+    grasp does."""
+    spacing_margin_m: float = 0.015
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "CvaeConfig":
@@ -239,6 +248,26 @@ class GraspCVAE(nn.Module):
         kl = (-0.5 * (1 + logvar - mu ** 2 - logvar.exp()).sum(-1)).mean()
         loss = self.cfg.tip_weight * tip + self.cfg.kl_weight * kl
         return loss, {"tip_mse": tip.detach(), "kl": kl.detach()}
+
+    def spacing_loss(self, pred: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        """Sum over pairs of fingertips of (spacing_margin_m - their distance)^2 where positive
+        (square metres), averaged over the batch, for predicted fingertips (B, 3 n_out) and
+        conditions (B, 6) (their present fingers; any one frame)."""
+        pts = torch.cat([cond.reshape(-1, 2, 3), pred.reshape(len(pred), -1, 3)], 1)
+        keep = torch.cat([given(cond)[..., 0], torch.ones(len(pred), self.n_out, dtype=torch.bool,
+                                                           device=pred.device)], 1)
+        gap = torch.cdist(pts, pts)
+        pair = keep[:, :, None] & keep[:, None, :]
+        pair = torch.triu(pair, diagonal=1)
+        short = torch.relu(self.cfg.spacing_margin_m - gap) ** 2
+        return torch.where(pair, short, torch.zeros_like(short)).sum((-1, -2)).mean()
+
+    def prior_decode(self, feat: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        """One completion (B, 3 n_out) metres per condition from z ~ N(0, I) (the global RNG), with
+        gradients: what :meth:`sample` returns, for a loss on it."""
+        code, c, a = self._inputs(feat, cond)
+        z = torch.randn(len(cond), self.cfg.latent, dtype=cond.dtype, device=cond.device)
+        return self.decode(torch.cat([code, c, z], -1), a)[0]
 
     def hand_loss(self, hand: HandPose, cond: torch.Tensor, joints: torch.Tensor, rot: torch.Tensor,
                   pos: torch.Tensor) -> tuple[torch.Tensor, dict]:

@@ -75,6 +75,10 @@ class LitCvae(L.LightningModule):
         target = tips[:, list(self.fingers)].reshape(len(tips), -1)
         recon, mu, logvar, hand = self.net(feat, cond, target)
         loss, parts = self.net.loss(recon, target, mu, logvar)
+        if self.net.cfg.spacing_weight > 0:
+            short = self.net.spacing_loss(recon, cond) + self.net.spacing_loss(self.net.prior_decode(feat, cond), cond)
+            loss = loss + self.net.cfg.spacing_weight * short
+            self.log(f"{stage}_spacing", short.detach(), on_epoch=True, on_step=False, batch_size=len(tips))
         if hand is not None:
             if len(batch) < 3:
                 raise ValueError("a hand decoder trains on batches with the dataset's finger joints")
