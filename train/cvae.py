@@ -143,7 +143,10 @@ class CvaeConfig:
     sampling returns (:meth:`GraspCVAE.spacing_loss`). The completion check rejects a grasp with
     two contacts nearer than ``datagen.cell.MIN_CONTACT_SPACING_M`` (12 mm); a decoder unsure
     where the fingers go puts them near their mean, and so nearer one another than any dataset
-    grasp does."""
+    grasp does. Measured on the paper profile (thumb alone, weight 20, 20 epochs): 0.506 seen,
+    0.058 unseen against 0.523 and 0.165 without; the spacing failures fall little (unseen 0.23
+    against 0.27-0.31) and tip error rises (0.45 against 0.31): fingers pushed apart land where
+    the hand cannot put them. Off."""
     spacing_margin_m: float = 0.015
 
     @classmethod
