@@ -40,7 +40,8 @@ def _cvae_eval(args) -> int:
     write_json(Path(args.out), m)
     cf = m["completion_feasibility"]
     body = ", ".join(f"{k} {v['mean']}" for k, v in cf.items())
-    print(f"cvae-eval: completion feasibility {body} ({m['eval_s']} s) -> {args.out}")
+    only = "" if len(m["modes"]) == 3 else f" of {'/'.join(m['modes'])} only"  # a mean over fewer generators
+    print(f"cvae-eval: completion feasibility{only} {body} ({m['eval_s']} s) -> {args.out}")
     return 0
 
 
