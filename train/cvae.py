@@ -265,12 +265,23 @@ class GraspCVAE(nn.Module):
         short = torch.relu(self.cfg.spacing_margin_m - gap) ** 2
         return torch.where(pair, short, torch.zeros_like(short)).sum((-1, -2)).mean()
 
+    def decode_latent(self, feat: torch.Tensor, cond: torch.Tensor, z: torch.Tensor
+                      ) -> tuple[torch.Tensor, HandPose | None]:
+        """:meth:`decode` of latents z (B, [n,] latent) for features (B, F + 3) and conditions
+        (B, 6): fingertips (B, [n,] 3 n_out) metres and the decoded hand (or None)."""
+        code, c, a = self._inputs(feat, cond)
+        lead = z.shape[1:-1]
+
+        def along(x):  # (B, D) -> (B, [n,] D), a view
+            return x.reshape(len(x), *([1] * len(lead)), -1).expand(-1, *lead, -1)
+
+        return self.decode(torch.cat([along(code), along(c), z], -1), along(a))
+
     def prior_decode(self, feat: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         """One completion (B, 3 n_out) metres per condition from z ~ N(0, I) (the global RNG), with
         gradients: what :meth:`sample` returns, for a loss on it."""
-        code, c, a = self._inputs(feat, cond)
         z = torch.randn(len(cond), self.cfg.latent, dtype=cond.dtype, device=cond.device)
-        return self.decode(torch.cat([code, c, z], -1), a)[0]
+        return self.decode_latent(feat, cond, z)[0]
 
     def hand_loss(self, hand: HandPose, cond: torch.Tensor, joints: torch.Tensor, rot: torch.Tensor,
                   pos: torch.Tensor) -> tuple[torch.Tensor, dict]:
@@ -301,8 +312,6 @@ class GraspCVAE(nn.Module):
         z = torch.randn(B, n, self.cfg.latent, generator=generator, dtype=cond.dtype)
         if latent_scale != 1.0:
             z = z * latent_scale
-        code, c, a = self._inputs(feat, cond)
-        x = torch.cat([code[:, None].expand(-1, n, -1), c[:, None].expand(-1, n, -1), z], -1)
-        y, hand = self.decode(x, a[:, None].expand(-1, n, -1))
+        y, hand = self.decode_latent(feat, cond, z)
         y = y.reshape(B, n, self.n_out, 3)
         return (y, hand) if with_hand else y

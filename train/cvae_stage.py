@@ -240,6 +240,7 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
     bad = sorted(set(modes) - set(MODES))
     if bad or not modes:
         raise StageError(f"unknown mode(s) {', '.join(bad) or '(none given)'}; valid: {', '.join(MODES)}")
+    modes = tuple(m for m in MODES if m in modes)  # in the stage's order
     tc = train_section(params, params_path)
     cc = dict(tc["cvae"])
     if grasps_per_cell is not None:
@@ -265,10 +266,9 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
     if check_override:
         params = {**params, "train": {**params["train"], "completion_check": check}}
     t0 = time.perf_counter()
-    rates = completion_rates(models, ds, split, params, cc, int(tc["seed"]), manifests_root, tuple(splits),
-                             tuple(m for m in MODES if m in modes))
+    rates = completion_rates(models, ds, split, params, cc, int(tc["seed"]), manifests_root, tuple(splits), modes)
     return {"completion_feasibility": rates, "eval_grasps_per_cell": int(cc["eval_grasps_per_cell"]),
             "eval_max_grasps": int(cc.get("eval_max_grasps", 0)), "eval_s": round(time.perf_counter() - t0, 2),
             "cvae_dir": str(cvae_dir), "dataset_params_hash": ds.params_hash,
-            "generators_dataset_params_hash": trained_on, "modes": [m for m in MODES if m in modes],
+            "generators_dataset_params_hash": trained_on, "modes": list(modes),
             "completion_check": dataclasses.asdict(applied)}  # as applied, defaults too
