@@ -13,6 +13,7 @@ from pregrasp.errors import ManifestError  # noqa: E402
 from train.cvae import CvaeConfig  # noqa: E402
 from train.lit_cvae import LitCvae  # noqa: E402
 from train.rotations import random_rotation  # noqa: E402
+from train.stretch import random_stretch  # noqa: E402
 
 ENC = dict(sa1_centres=16, sa1_radius_m=0.05, sa1_neighbours=8, sa1_mlp=[8, 16], sa2_centres=4, sa2_radius_m=0.1,
            sa2_neighbours=6, sa2_mlp=[16, 16], global_mlp=[16, 24], centred=True)
@@ -77,3 +78,37 @@ def test_validation_is_not_turned():
     torch.manual_seed(5)
     b = plain._step(batch, "val")
     assert torch.equal(a, b)
+
+
+def test_stretch_is_diagonal_within_its_range_and_off_at_zero():
+    g = torch.Generator().manual_seed(2)
+    f = torch.stack([torch.diagonal(random_stretch(0.1, g)) for _ in range(500)])
+    assert float(f.min()) >= np.exp(-0.1) - 1e-6 and float(f.max()) <= np.exp(0.1) + 1e-6
+    assert float(f.min()) < 0.92 and float(f.max()) > 1.08  # the range is used, per axis
+    assert torch.equal(random_stretch(0.0, g), torch.eye(3))
+    with pytest.raises(ManifestError, match="train.cvae.stretch_augment"):
+        CvaeConfig.from_dict({"stretch_augment": -0.1})
+    with pytest.raises(ManifestError, match="train.cvae.weight_decay"):
+        CvaeConfig.from_dict({"weight_decay": -1.0})
+
+
+def test_training_step_stretches_cloud_and_tips_together():
+    m, (idx, tips) = _model("none")
+    m.net.cfg = CvaeConfig.from_dict({**vars(m.net.cfg), "stretch_augment": 0.2})
+    torch.manual_seed(5)
+    stretched = m.training_step((idx, tips), 0)
+    plain, _ = _model("none")  # (seeds the global RNG itself)
+    torch.manual_seed(5)
+    s = random_stretch(0.2)  # the same draw the step made, then the same posterior noise
+    plain.clouds = m.clouds @ s.T
+    by_hand = plain.training_step((idx, tips @ s.T), 0)
+    assert torch.allclose(stretched, by_hand, atol=1e-5)
+    assert not torch.allclose(stretched, plain.training_step((idx, tips), 0), atol=1e-4)  # the stretch mattered
+
+
+def test_weight_decay_picks_decoupled_adam():
+    m, _ = _model("none")
+    assert type(m.configure_optimizers()) is torch.optim.Adam
+    m.net.cfg = CvaeConfig.from_dict({**vars(m.net.cfg), "weight_decay": 0.05})
+    opt = m.configure_optimizers()
+    assert type(opt) is torch.optim.AdamW and opt.param_groups[0]["weight_decay"] == 0.05

@@ -112,6 +112,12 @@ class CvaeConfig:
     30 epochs): 0.12 seen, 0.10 unseen; the one-finger generators stop fitting (28 mm fingertip
     error against 11 mm) and use their latent, and prior samples miss; off."""
 
+    stretch_augment: float = 0.0
+    """> 0: each training batch's clouds and fingertips stretched together per axis by factors
+    exp(u), u uniform in [-this, this] (see :mod:`train.stretch`), after any rotation."""
+    weight_decay: float = 0.0
+    """> 0: decoupled weight decay (AdamW) of every weight, per step times the learning rate."""
+
     contact_frame: bool = False
     """Condition on, and predict in, the frame at the given finger's contact, with a depth map of
     the object seen from there (see :mod:`train.contact_frame`)."""
@@ -158,6 +164,9 @@ class CvaeConfig:
         if cfg.rotation_augment not in ROTATION_KINDS:
             raise ManifestError(f"expected one of {', '.join(ROTATION_KINDS)}, got {cfg.rotation_augment!r}",
                                 field="train.cvae.rotation_augment")
+        if cfg.stretch_augment < 0 or cfg.weight_decay < 0:
+            bad = "stretch_augment" if cfg.stretch_augment < 0 else "weight_decay"
+            raise ManifestError(f"must be >= 0, got {getattr(cfg, bad)}", field=f"train.cvae.{bad}")
         return cfg
 
 

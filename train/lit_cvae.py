@@ -11,6 +11,7 @@ from train.hand_fk import HandFK, hand_rows_from, rows_from_frame, wrist_points,
 from train.pointnet2 import EncoderConfig
 from train.principal_frame import from_frame, principal_frame, to_frame
 from train.rotations import random_rotation
+from train.stretch import random_stretch
 
 CROP_CHUNK = 256
 """Conditions encoded at once with crops (about 50 MB of grouped points per chunk)."""
@@ -53,8 +54,8 @@ class LitCvae(L.LightningModule):
 
     def _step(self, batch, stage: str, rot: torch.Tensor | None = None):
         """Loss of one batch (cloud index (B,), tips (B, 5, 3)[, the certified hands (B, J + 12),
-        :func:`train.hand_fk.hand_rows`]); ``rot`` (3, 3) turns its clouds, fingertips and wrists
-        first."""
+        :func:`train.hand_fk.hand_rows`]); ``rot`` (3, 3) maps its clouds, fingertips and wrists
+        first (a rotation, a stretch, or both)."""
         idx, tips = batch[:2]
         if len(batch) > 2 and self.net.fk is not None:  # the certified wrist, as points, through every change of frame
             tips = torch.cat([tips, wrist_points(batch[2].to(tips.dtype))], 1)
@@ -98,14 +99,21 @@ class LitCvae(L.LightningModule):
         return loss
 
     def training_step(self, batch, _):
-        kind = self.net.cfg.rotation_augment  # one rotation per batch, from the stage-seeded global RNG
-        return self._step(batch, "train", None if kind == "none" else random_rotation(kind))
+        cfg = self.net.cfg  # one rotation and one stretch per batch, from the stage-seeded global RNG
+        if cfg.rotation_augment == "none" and cfg.stretch_augment == 0:
+            return self._step(batch, "train")
+        turn = torch.eye(3) if cfg.rotation_augment == "none" else random_rotation(cfg.rotation_augment)
+        if cfg.stretch_augment > 0:
+            turn = random_stretch(cfg.stretch_augment) @ turn
+        return self._step(batch, "train", turn)
 
     def validation_step(self, batch, _):
         self._step(batch, "val")
 
     def configure_optimizers(self):
-        opt = torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
+        wd = self.net.cfg.weight_decay
+        opt = (torch.optim.AdamW(self.parameters(), lr=self.hparams.lr, weight_decay=wd) if wd > 0
+               else torch.optim.Adam(self.parameters(), lr=self.hparams.lr))
         if self.net.cfg.lr_schedule != "cosine":
             return opt
         epochs = max(1, int(self.trainer.max_epochs)) if self._trainer is not None else 1
