@@ -116,6 +116,9 @@ class CvaeConfig:
     """> 0: each training batch's clouds and fingertips stretched together per axis by factors
     exp(u), u uniform in [-this, this] (see :mod:`train.stretch`), after any rotation."""
     weight_decay: float = 0.0
+    condition_jitter_m: float = 0.0
+    """> 0: each training grasp's given finger(s) moved along the surface by Gaussian noise of this
+    many metres per axis (:mod:`train.condition_jitter`), the fingers to predict left in place."""
     """> 0: decoupled weight decay (AdamW) of every weight, per step times the learning rate."""
 
     contact_frame: bool = False
@@ -164,9 +167,9 @@ class CvaeConfig:
         if cfg.rotation_augment not in ROTATION_KINDS:
             raise ManifestError(f"expected one of {', '.join(ROTATION_KINDS)}, got {cfg.rotation_augment!r}",
                                 field="train.cvae.rotation_augment")
-        if cfg.stretch_augment < 0 or cfg.weight_decay < 0:
-            bad = "stretch_augment" if cfg.stretch_augment < 0 else "weight_decay"
-            raise ManifestError(f"must be >= 0, got {getattr(cfg, bad)}", field=f"train.cvae.{bad}")
+        for bad in ("stretch_augment", "weight_decay", "condition_jitter_m"):
+            if getattr(cfg, bad) < 0:
+                raise ManifestError(f"must be >= 0, got {getattr(cfg, bad)}", field=f"train.cvae.{bad}")
         return cfg
 
 

@@ -1,6 +1,8 @@
-"""Rotation augmentation of the grasp generator (``train.cvae.rotation_augment``): the rotations are
+"""Training-time augmentation of the grasp generator. Rotations (``train.cvae.rotation_augment``):
 proper and of the kind asked for, the training step turns cloud and fingertips by the same one,
-validation is never turned, and an unknown kind is a one-line error naming the field."""
+validation is never turned, an unknown kind is a one-line error naming the field. Stretches
+(``stretch_augment``) and weight decay (``weight_decay``) likewise; the given-finger jitter
+(``condition_jitter_m``) moves only the given fingers, along the surface."""
 
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from pregrasp.errors import ManifestError  # noqa: E402
+from train.condition_jitter import jitter_given  # noqa: E402
 from train.cvae import CvaeConfig  # noqa: E402
 from train.lit_cvae import LitCvae  # noqa: E402
 from train.rotations import random_rotation  # noqa: E402
@@ -112,3 +115,38 @@ def test_weight_decay_picks_decoupled_adam():
     m.net.cfg = CvaeConfig.from_dict({**vars(m.net.cfg), "weight_decay": 0.05})
     opt = m.configure_optimizers()
     assert type(opt) is torch.optim.AdamW and opt.param_groups[0]["weight_decay"] == 0.05
+
+
+def test_jitter_moves_only_the_given_fingers_along_the_surface():
+    g = torch.Generator().manual_seed(3)
+    cloud = torch.nn.functional.normalize(torch.randn(8, 512, 3, generator=g), dim=-1) * 0.05  # a 5 cm sphere
+    tips = cloud[:, :5].clone()
+    out = jitter_given(cloud, tips, (0, 1), 0.005, g)
+    for f in (0, 1):
+        d = out[:, f] - tips[:, f]
+        normal = tips[:, f] / tips[:, f].norm(dim=-1, keepdim=True)
+        assert float(d.norm(dim=-1).mean()) > 0.003  # moved by about sigma x sqrt(2) in the plane
+        off = (d * normal).sum(-1).abs() / d.norm(dim=-1)  # the cloud's normal is a 16-point estimate
+        assert float(off.max()) < 0.1  # along the surface, not off it
+    assert torch.equal(out[:, 2:], tips[:, 2:])
+    assert torch.equal(jitter_given(cloud, tips, (0,), 0.0), tips)
+    with pytest.raises(ManifestError, match="train.cvae.condition_jitter_m"):
+        CvaeConfig.from_dict({"condition_jitter_m": -0.01})
+
+
+def test_training_step_jitters_the_condition_not_validation():
+    m, (idx, tips) = _model("none")
+    m.mode = "thumb"
+    m.net.cfg = CvaeConfig.from_dict({**vars(m.net.cfg), "condition_jitter_m": 0.01})
+    torch.manual_seed(5)
+    jittered = m.training_step((idx, tips), 0)
+    torch.manual_seed(5)
+    moved = jitter_given(m.clouds[idx], tips, (0,), 0.01)  # the same draw the step made
+    assert torch.equal(moved[:, 1:], tips[:, 1:]) and not torch.equal(moved[:, 0], tips[:, 0])
+    m.net.cfg = CvaeConfig.from_dict({**vars(m.net.cfg), "condition_jitter_m": 0.0})
+    assert torch.allclose(jittered, m.training_step((idx, moved), 0), atol=1e-6)
+    torch.manual_seed(5)
+    a = m._step((idx, tips), "val")
+    m.net.cfg = CvaeConfig.from_dict({**vars(m.net.cfg), "condition_jitter_m": 0.01})
+    torch.manual_seed(5)
+    assert torch.equal(a, m._step((idx, tips), "val"))
