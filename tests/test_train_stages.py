@@ -141,6 +141,9 @@ def test_add_an_object_and_retrain(tmp_path, hand, monkeypatch):
     assert ev["completion_feasibility"]["seen"]["by_mode"]["both"]["grasps"] >= 1
     for b in ev["completion_feasibility"]["seen"]["by_mode"].values():  # every failure has one first reason
         assert abs(sum(b["failures"].values()) - (1 - b["rate"])) < 1e-3, b
+        per = b["by_object"]  # the per-object rates, weighted by their grasps, are the mode's
+        assert sum(o["grasps"] for o in per.values()) == b["grasps"]
+        assert abs(sum(o["rate"] * o["grasps"] for o in per.values()) / b["grasps"] - b["rate"]) < 1e-3, b
     only = evaluate_generators(p1, tmp_path / "datagen", tmp_path / "cvae_again", splits=("unseen",))
     assert set(only["completion_feasibility"]) == {"unseen"}  # drawn as in the full evaluation
     assert rates(only["completion_feasibility"])["unseen"] == rates(ev["completion_feasibility"])["unseen"]

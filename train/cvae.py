@@ -114,12 +114,16 @@ class CvaeConfig:
 
     stretch_augment: float = 0.0
     """> 0: each training batch's clouds and fingertips stretched together per axis by factors
-    exp(u), u uniform in [-this, this] (see :mod:`train.stretch`), after any rotation."""
+    exp(u), u uniform in [-this, this] (see :mod:`train.stretch`), after any rotation. Measured on
+    the paper profile (thumb alone, 0.15, 20 epochs): 0.346 seen and 0.133 unseen against 0.523
+    and 0.165 without (held-out tip error 16.5 mm against 13.6); off."""
     weight_decay: float = 0.0
     condition_jitter_m: float = 0.0
     """> 0: each training grasp's given finger(s) moved along the surface by Gaussian noise of this
     many metres per axis (:mod:`train.condition_jitter`), the fingers to predict left in place."""
-    """> 0: decoupled weight decay (AdamW) of every weight, per step times the learning rate."""
+    """> 0: decoupled weight decay (AdamW) of every weight, per step times the learning rate.
+    Measured on the paper profile (thumb alone, 0.05, 20 epochs): 0.539 seen and 0.141 unseen
+    against 0.523 and 0.165 without, the fit unchanged (13.4 mm); off."""
 
     contact_frame: bool = False
     """Condition on, and predict in, the frame at the given finger's contact, with a depth map of

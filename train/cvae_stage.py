@@ -86,7 +86,7 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
     Only ``splits`` and ``modes`` are evaluated; the others are still drawn, so a split's draw is
     the same whichever are asked for (the recall is over every drawn grasp of a split either way).
     Each mode also gives the share of completions that failed at each criterion of the check
-    (``failures``). The checks run on ``params.yaml: executor`` (:mod:`train.completion_jobs`), one
+    (``failures``) and its rate per object (``by_object``: object id -> rate and grasps). The checks run on ``params.yaml: executor`` (:mod:`train.completion_jobs`), one
     per grasp and mode however many splits draw the grasp;
     ``checks_per_s`` is per worker."""
     train = split.split == "train"
@@ -128,9 +128,12 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
         got = [done[(i, mode)] for i in rows]
         reasons = sum((g[1] for g in got), Counter())
         n_done = len(got) * int(cc["samples"])
+        objects, rates = ds.object_id[np.asarray(rows, int)], np.array([g[0] for g in got], float)
+        by_object = {str(o): {"rate": round(float(rates[objects == o].mean()), 4), "grasps": int((objects == o).sum())}
+                     for o in sorted(set(objects.tolist()))}
         return {"rate": round(float(np.mean([g[0] for g in got])), 4) if got else None, "grasps": len(got),
                 "checks_per_s": round(n_done / max(sum(g[2] for g in got), 1e-9), 2),  # per worker
-                "failures": failure_shares(reasons, n_done)}
+                "failures": failure_shares(reasons, n_done), "by_object": by_object}
 
     def summary(by_mode: dict, rows: list[int]) -> dict:
         ok = [m["rate"] for m in by_mode.values() if m["rate"] is not None]
