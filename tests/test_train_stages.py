@@ -125,6 +125,21 @@ def test_add_an_object_and_retrain(tmp_path, hand, monkeypatch):
     assert again["models"] == {k: {**v, "fit_s": again["models"][k]["fit_s"],
                                    "completions_per_s": again["models"][k]["completions_per_s"]}
                                for k, v in c1["models"].items()}
+    # one generator fitted alone is the full run's (each mode seeded as there), and so are its figures
+    alone = run_train_cvae(p1, tmp_path / "datagen", tmp_path / "cvae_thumb", progress=False, modes=("thumb",))
+    assert alone["modes"] == ["thumb"] and set(alone["models"]) == {"thumb"}
+    assert sorted(f.name for f in (tmp_path / "cvae_thumb").glob("*.ckpt")) == ["cvae_thumb.ckpt"]
+    sd = [torch.load(d / "cvae_thumb.ckpt", weights_only=False)["state_dict"]
+          for d in (tmp_path / "cvae_again", tmp_path / "cvae_thumb")]
+    assert sd[0].keys() == sd[1].keys() and all(torch.equal(sd[0][k], sd[1][k]) for k in sd[0])
+    for which, r in alone["completion_feasibility"].items():
+        assert set(r["by_mode"]) == {"thumb"}
+        full_thumb = again["completion_feasibility"][which]["by_mode"]["thumb"]
+        assert {k: v for k, v in r["by_mode"]["thumb"].items() if k != "checks_per_s"} == \
+            {k: v for k, v in full_thumb.items() if k != "checks_per_s"}
+    with pytest.raises(StageError, match="unknown mode"):
+        run_train_cvae(p1, tmp_path / "datagen", tmp_path / "cvae_bad", progress=False, modes=("thumbs",))
+    assert not (tmp_path / "cvae_bad").exists()  # refused before anything is written
     # the standalone evaluation, at the training run's own size, reproduces its figures
     from train.cvae_stage import evaluate_generators
 

@@ -15,12 +15,22 @@ def _params(args):
     return apply_executor_options(resolve_params(args.params, args.profile), args)
 
 
+def _modes(args) -> tuple:
+    return tuple(x for x in args.modes.split(",") if x)
+
+
+def _only(m: dict) -> str:
+    """' of thumb only' where a summary's mean is over fewer than the three generators."""
+    return "" if len(m["modes"]) == 3 else f" of {'/'.join(m['modes'])} only"
+
+
 def _cvae(args) -> int:
     from train.cvae_stage import run_train_cvae
 
-    m = run_train_cvae(_params(args), Path(args.dataset), Path(args.out), params_path=args.params)
+    m = run_train_cvae(_params(args), Path(args.dataset), Path(args.out), params_path=args.params,
+                       modes=_modes(args))
     cf = m["completion_feasibility"]
-    print(f"train_cvae: {m['grasps']} grasps; completion feasibility seen {cf['seen']['mean']}, "
+    print(f"train_cvae: {m['grasps']} grasps; completion feasibility{_only(m)} seen {cf['seen']['mean']}, "
           f"unseen {cf['unseen']['mean']} -> {args.out}/metrics.json")
     return 0
 
@@ -36,12 +46,11 @@ def _cvae_eval(args) -> int:
                                                if args.latent_scale is not None else {}),
                                             **({"hand_start": False} if args.no_hand_start else {})} or None,
                             splits=tuple(x for x in args.splits.split(",") if x),
-                            modes=tuple(x for x in args.modes.split(",") if x))
+                            modes=_modes(args))
     write_json(Path(args.out), m)
     cf = m["completion_feasibility"]
     body = ", ".join(f"{k} {v['mean']}" for k, v in cf.items())
-    only = "" if len(m["modes"]) == 3 else f" of {'/'.join(m['modes'])} only"  # a mean over fewer generators
-    print(f"cvae-eval: completion feasibility{only} {body} ({m['eval_s']} s) -> {args.out}")
+    print(f"cvae-eval: completion feasibility{_only(m)} {body} ({m['eval_s']} s) -> {args.out}")
     return 0
 
 
@@ -95,6 +104,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     q = s.add_parser("cvae", help="the three CVAE generators and their completion feasibility")
     common(q)
     q.add_argument("--dataset", default="data/datagen")
+    q.add_argument("--modes", default="thumb,index,both",
+                   help="comma-separated generators to fit (each seeded as in the full run; others in --out stay)")
     q.set_defaults(func=_cvae)
     q = s.add_parser("cvae-eval", help="completion feasibility of saved generators on a larger draw (to compare them)")
     common(q, "output JSON file")

@@ -86,9 +86,9 @@ def completion_rates(models: dict, ds, split, params: dict, cc: dict, seed: int,
     Only ``splits`` and ``modes`` are evaluated; the others are still drawn, so a split's draw is
     the same whichever are asked for (the recall is over every drawn grasp of a split either way).
     Each mode also gives the share of completions that failed at each criterion of the check
-    (``failures``) and its rate per object (``by_object``: object id -> rate and grasps). The checks run on ``params.yaml: executor`` (:mod:`train.completion_jobs`), one
-    per grasp and mode however many splits draw the grasp;
-    ``checks_per_s`` is per worker."""
+    (``failures``) and its rate per object (``by_object``: object id -> rate and grasps). The
+    checks run on ``params.yaml: executor`` (:mod:`train.completion_jobs`), one per grasp and mode
+    however many splits draw the grasp; ``checks_per_s`` is per worker."""
     train = split.split == "train"
     library = GraspLibrary(ds.contacts[train], ds.hand_q[train], ds.object_pose[train], ds.object_id[train])
     rng = np.random.default_rng(seed)
@@ -168,9 +168,23 @@ def _split(ds, params: dict, tc: dict, cc: dict, manifests_root=None):
                       list(cc.get("holdout_objects") or []), float(cc["holdout_fraction"]), int(tc["seed"]))
 
 
+def stage_modes(modes: tuple) -> tuple:
+    """``modes`` (names of :data:`train.cvae.MODES`) in the stage's order; unknown or none is a
+    :class:`StageError` naming the valid ones."""
+    bad = sorted(set(modes) - set(MODES))
+    if bad or not modes:
+        raise StageError(f"unknown mode(s) {', '.join(bad) or '(none given)'}; valid: {', '.join(MODES)}")
+    return tuple(m for m in MODES if m in modes)
+
+
 def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None, manifests_root=None,
-                   progress: bool = True) -> dict:
-    """Train the three generators and write checkpoints and ``metrics.json`` into ``out``."""
+                   progress: bool = True, modes: tuple = MODES) -> dict:
+    """Train the generators and write checkpoints and ``metrics.json`` into ``out``.
+
+    ``modes``: only these generators are fitted and checked (the others' checkpoints in ``out``,
+    if any, are left as they are). Each mode is seeded as in the full run, so a generator fitted
+    alone is the one the full run fits (tested); ``metrics.json`` records ``modes``."""
+    modes = stage_modes(modes)
     tc = train_section(params, params_path)
     cc = tc["cvae"]
     ds = load_dataset(dataset_dir)
@@ -188,8 +202,8 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
     models, metrics = {}, {"params_hash": phash, "dataset_params_hash": ds.params_hash,
                            "grasps": {k: int((split.split == k).sum()) for k in ("train", "seen", "unseen")},
                            "models": {}}
-    for m_i, mode in enumerate(MODES):
-        seed_all(int(tc["seed"]) + m_i)
+    for mode in modes:
+        seed_all(int(tc["seed"]) + MODES.index(mode))
         model = LitCvae(encoder=tc["encoder"], cvae={k: cc[k] for k in CvaeConfig.__dataclass_fields__ if k in cc},
                         mode=mode, lr=float(cc["lr"]), params_hash=phash)
         model.clouds = clouds
@@ -206,7 +220,8 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
         models[mode] = model
     t0 = time.perf_counter()
     metrics["completion_feasibility"] = completion_rates(models, ds, split, params, cc, int(tc["seed"]),
-                                                         manifests_root)
+                                                         manifests_root, modes=modes)
+    metrics["modes"] = list(modes)
     metrics["completion_eval_s"] = round(time.perf_counter() - t0, 2)
     # as applied, defaults too: the generators' hash leaves the sampling-only keys out, so two
     # such files can share a hash and still differ in how their figures were drawn
@@ -240,10 +255,7 @@ def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_
     bad = sorted(set(splits) - set(SPLITS))
     if bad or not splits:
         raise StageError(f"unknown split(s) {', '.join(bad) or '(none given)'}; valid: {', '.join(SPLITS)}")
-    bad = sorted(set(modes) - set(MODES))
-    if bad or not modes:
-        raise StageError(f"unknown mode(s) {', '.join(bad) or '(none given)'}; valid: {', '.join(MODES)}")
-    modes = tuple(m for m in MODES if m in modes)  # in the stage's order
+    modes = stage_modes(modes)
     tc = train_section(params, params_path)
     cc = dict(tc["cvae"])
     if grasps_per_cell is not None:
