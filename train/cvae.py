@@ -32,6 +32,13 @@ MODES = ("thumb", "index", "both")
 """The three generators: conditioned on the thumb only, the index finger only, or both."""
 
 
+def given_fingers(mode: str) -> tuple[int, ...]:
+    """Finger indices (thumb 0, index 1) a generator of ``mode`` is given."""
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
+    return {"thumb": (0,), "index": (1,), "both": (0, 1)}[mode]
+
+
 def predicted_fingers(mode: str, predict_absent: bool) -> tuple[int, ...]:
     """Finger indices (0 thumb .. 4 little) a generator of ``mode`` predicts, in order."""
     if mode not in MODES:

@@ -7,7 +7,7 @@ import torch
 
 from train.condition_jitter import jitter_given
 from train.contact_frame import contact_frames, depth_grid, principal_axis
-from train.cvae import CvaeConfig, GraspCVAE, condition, predicted_fingers
+from train.cvae import CvaeConfig, GraspCVAE, condition, given_fingers, predicted_fingers
 from train.hand_fk import HandFK, hand_rows_from, rows_from_frame, wrist_points, wrist_pose
 from train.pointnet2 import EncoderConfig
 from train.principal_frame import from_frame, principal_frame, to_frame
@@ -102,9 +102,8 @@ class LitCvae(L.LightningModule):
     def training_step(self, batch, _):
         cfg = self.net.cfg  # one rotation and one stretch per batch, from the stage-seeded global RNG
         if cfg.condition_jitter_m > 0:
-            given_fingers = {"thumb": (0,), "index": (1,), "both": (0, 1)}[self.mode]
-            batch = (batch[0], jitter_given(self.clouds[batch[0]], batch[1], given_fingers, cfg.condition_jitter_m),
-                     *batch[2:])
+            moved = jitter_given(self.clouds[batch[0]], batch[1], given_fingers(self.mode), cfg.condition_jitter_m)
+            batch = (batch[0], moved, *batch[2:])
         if cfg.rotation_augment == "none" and cfg.stretch_augment == 0:
             return self._step(batch, "train")
         turn = torch.eye(3) if cfg.rotation_augment == "none" else random_rotation(cfg.rotation_augment)
