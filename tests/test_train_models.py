@@ -304,6 +304,42 @@ def test_cascade_completes_from_the_given_finger_and_the_placed_one_on_the_cloud
         CascadeGenerator(pair, pair)
 
 
+def test_opposite_points_lie_across_the_object_from_the_given_finger():
+    """On a 10 cm cube's face cloud the second finger lands on the far side from the given one,
+    drawn among its points (not one point for all samples); with no point in the cone, the point
+    most nearly along the normal. A cascade with ``opposite`` keeps the given finger as given and
+    puts the second there; an unknown source is refused naming the field."""
+    from pregrasp.errors import ManifestError
+    from train.cascade import CascadeGenerator, opposite_points
+    from train.completion import CompletionCheck
+    from train.lit_cvae import LitCvae
+
+    g = torch.Generator().manual_seed(0)
+    cube = torch.rand(900, 3, generator=g) * 0.1 - 0.05
+    face = torch.randint(0, 3, (900,), generator=g)
+    cube[torch.arange(900), face] = (torch.randint(0, 2, (900,), generator=g) * 0.1 - 0.05).float()
+    given = torch.tensor([[0.05, 0.01, 0.0], [0.0, -0.01, -0.05]])
+    got = opposite_points(cube, given, 8, generator=g)
+    assert (got[0, :, 0] < -0.035).all() and (got[1, :, 2] > 0.035).all()  # the far side (a 25 degree cone)
+    assert len({tuple(p.tolist()) for p in got[0]}) > 4  # a draw, not the one best point
+    tight = opposite_points(cube, given, 3, cone_deg=0.0, generator=g)  # nothing exactly along the normal
+    assert torch.allclose(tight[0, :, 0], torch.full((3,), -0.05)) and (tight[0] == tight[0, :1]).all()
+
+    def gen(m):
+        return LitCvae(encoder=SMALL.__dict__ | {}, cvae={"latent": 3, "hidden": [32], "predict_absent": True},
+                       mode=m, lr=1e-3, params_hash="x").eval()
+
+    torch.manual_seed(0)
+    cas = CascadeGenerator(gen("thumb"), gen("both"), second="opposite")
+    out = cas.complete(cube, given, given, 4, torch.Generator().manual_seed(1))
+    assert torch.allclose(out[:, :, 0], given[:, None].expand(-1, 4, -1))
+    assert (out[0, :, 1, 0] < -0.035).all()  # the index across the cube
+    with pytest.raises(ValueError, match="second-finger source"):
+        CascadeGenerator(gen("thumb"), gen("both"), second="nearest")
+    with pytest.raises(ManifestError, match="cascade_second"):
+        CompletionCheck.from_dict({"cascade_second": "nearest"})
+
+
 @pytest.mark.parametrize("contact_frame", [False, True])
 def test_latent_scale_narrows_the_completions_about_the_decoded_mean(contact_frame):
     """A latent scale s decodes s z from the same draw z: 1 is the plain sample, 0 the decoding of

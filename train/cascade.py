@@ -13,7 +13,36 @@ grasp with the given finger where it was, as the single-finger generator's own c
 
 from __future__ import annotations
 
+import math
+
 import torch
+
+from train.contact_frame import contact_frames
+
+SECONDS = ("generator", "opposite")
+"""Where the cascade's second finger comes from: the single-finger generator's own prediction,
+or (``opposite``) a cloud point across the object from the given finger (:func:`opposite_points`)."""
+
+
+def opposite_points(cloud: torch.Tensor, given: torch.Tensor, n: int, cone_deg: float = 25.0,
+                    min_gap_m: float = 0.02, generator: torch.Generator | None = None) -> torch.Tensor:
+    """(B, n, 3) cloud points drawn uniformly among those seen from each given contact (B, 3)
+    within ``cone_deg`` of the inward surface normal there and at least ``min_gap_m`` away, the
+    side of the object that opposes the given finger (where no point qualifies: the point most
+    nearly along the normal). Object frame, metres; ``cloud`` (N, 3)."""
+    pts = cloud[:, :3].to(given.dtype)
+    B = len(given)
+    axis = torch.zeros(B, 3, dtype=given.dtype)
+    axis[:, 0] = 1.0  # the frame's x is not used, only its normal
+    _, r = contact_frames(pts.expand(B, -1, -1), given, None, axis)
+    d = pts[None] - given[:, None]  # (B, N, 3)
+    dist = d.norm(dim=-1).clamp(min=1e-9)
+    cos = (d * r[:, None, :, 2]).sum(-1) / dist
+    ok = (cos >= math.cos(math.radians(cone_deg))) & (dist >= min_gap_m)
+    u = torch.rand(B, n, len(pts), generator=generator, dtype=given.dtype)
+    pick = torch.where(ok[:, None], u, torch.full_like(u, -1.0)).argmax(-1)  # uniform among the qualifying
+    pick = torch.where(ok.any(-1, keepdim=True), pick, cos.argmax(-1, keepdim=True).expand(B, n))
+    return pts[pick]
 
 
 class CascadeGenerator:
@@ -21,14 +50,16 @@ class CascadeGenerator:
     the completion interface of :class:`train.lit_cvae.LitCvae` (:meth:`complete`, ``mode``,
     ``fingers``, ``contacts``)."""
 
-    def __init__(self, single, pair):
+    def __init__(self, single, pair, second: str = "generator"):
         if single.mode not in ("thumb", "index") or pair.mode != "both":
             raise ValueError(f"a cascade takes a thumb or index generator and a pair one, got {single.mode!r} "
                              f"and {pair.mode!r}")
         if 1 - (single.mode == "index") not in single.fingers:
             raise ValueError("the single-finger generator does not predict the absent finger "
                              "(train.cvae.predict_absent)")
-        self.single, self.pair = single, pair
+        if second not in SECONDS:
+            raise ValueError(f"unknown second-finger source {second!r}; expected one of {', '.join(SECONDS)}")
+        self.single, self.pair, self.second = single, pair, second
         self.mode = single.mode
         self.fingers = single.fingers
         self.contacts = single.contacts
@@ -48,15 +79,19 @@ class CascadeGenerator:
         absent one any value) on one cloud (N, 3), object frame, metres; ``latent_scale`` applies
         to both generators' samples. ``with_hand``: also the pair generator's decoded hands
         (:meth:`train.lit_cvae.LitCvae.complete`)."""
-        first = self.single.complete(cloud, thumb, index, n, generator, latent_scale)  # (B, n, 5, 3)
-        B = first.shape[0]
+        B = len(thumb)
         if B == 0:
+            first = self.single.complete(cloud, thumb, index, n, generator, latent_scale)
             return (first, None) if with_hand else first
-        absent = 1 if self.mode == "thumb" else 0
-        guess = first[:, :, absent].reshape(-1, 3)
-        pts = cloud[:, :3].to(guess.dtype)
-        guess = pts[torch.cdist(guess, pts).argmin(-1)]  # onto the surface the cloud samples
-        given = (thumb if self.mode == "thumb" else index).to(guess.dtype).repeat_interleave(n, 0)
+        one = (thumb if self.mode == "thumb" else index).float()
+        if self.second == "opposite":
+            guess = opposite_points(cloud.float(), one, n, generator=generator).reshape(-1, 3)
+        else:
+            first = self.single.complete(cloud, thumb, index, n, generator, latent_scale)  # (B, n, 5, 3)
+            guess = first[:, :, 1 if self.mode == "thumb" else 0].reshape(-1, 3)
+            pts = cloud[:, :3].to(guess.dtype)
+            guess = pts[torch.cdist(guess, pts).argmin(-1)]  # onto the surface the cloud samples
+        given = one.to(guess.dtype).repeat_interleave(n, 0)
         t, i = (given, guess) if self.mode == "thumb" else (guess, given)
         out, hands = self.pair.complete(cloud, t, i, 1, generator, latent_scale, with_hand=True)  # (B n, 1, ...)
         out = out[:, 0].reshape(B, n, 5, 3)
@@ -65,9 +100,10 @@ class CascadeGenerator:
         return out, None if hands is None else hands[:, 0].reshape(B, n, -1)
 
 
-def cascaded(models: dict) -> dict:
-    """Generators by mode with the single-finger ones cascaded into the pair one."""
-    return {m: (g if m == "both" else CascadeGenerator(g, models["both"])) for m, g in models.items()}
+def cascaded(models: dict, second: str = "generator") -> dict:
+    """Generators by mode with the single-finger ones cascaded into the pair one, the second
+    finger from ``second`` (:data:`SECONDS`)."""
+    return {m: (g if m == "both" else CascadeGenerator(g, models["both"], second)) for m, g in models.items()}
 
 
-__all__ = ["CascadeGenerator", "cascaded"]
+__all__ = ["SECONDS", "CascadeGenerator", "cascaded", "opposite_points"]

@@ -42,6 +42,8 @@ def _cvae_eval(args) -> int:
     m = evaluate_generators(_params(args), Path(args.dataset), Path(args.cvae), args.grasps_per_cell,
                             args.max_grasps, params_path=args.params, other_dataset=args.other_dataset,
                             check_override={**{k: True for k in ("refine", "cascade") if getattr(args, k)},
+                                            **({"cascade": True, "cascade_second": args.cascade_second}
+                                               if args.cascade_second else {}),
                                             **({"latent_scale": args.latent_scale}
                                                if args.latent_scale is not None else {}),
                                             **({"hand_start": False} if args.no_hand_start else {})} or None,
@@ -126,6 +128,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--cascade", action="store_true",
                    help="single-finger conditions completed by the pair generator from the second finger "
                         "their own generator places (train.completion_check.cascade)")
+    q.add_argument("--cascade-second", choices=("generator", "opposite"), default=None,
+                   help="with the cascade: the second finger from the single-finger generator or a point "
+                        "across the object from the given one (train.completion_check.cascade_second)")
     q.add_argument("--latent-scale", type=float, default=None,
                    help="draw the latent samples from N(0, s^2 I) (train.completion_check.latent_scale; "
                         "1: the trained prior)")

@@ -46,6 +46,10 @@ class CompletionCheck:
     """Complete a single-finger condition with the pair generator, from the second finger the
     single-finger generator places (:mod:`train.cascade`). Unlike the settings above it changes
     how completions are made, not how they are checked."""
+    cascade_second: str = "generator"
+    """With ``cascade``: where the second finger comes from, the single-finger generator's
+    prediction or (``opposite``) a cloud point across the object from the given finger
+    (:func:`train.cascade.opposite_points`)."""
     latent_scale: float = 1.0
     """The spread of the latent samples, z ~ N(0, latent_scale^2 I) (:mod:`train.latent_scale`;
     1: the prior the generators were trained against). Like ``cascade`` it changes how
@@ -61,6 +65,11 @@ class CompletionCheck:
         if c.projection not in PROJECTIONS:
             raise ManifestError(f"expected one of {', '.join(PROJECTIONS)}, got {c.projection!r}",
                                 field=f"{section}.projection")
+        from train.cascade import SECONDS
+
+        if c.cascade_second not in SECONDS:
+            raise ManifestError(f"expected one of {', '.join(SECONDS)}, got {c.cascade_second!r}",
+                                field=f"{section}.cascade_second")
         if not c.latent_scale >= 0.0:
             raise ManifestError(f"expected a number at least 0, got {c.latent_scale!r}",
                                 field=f"{section}.latent_scale")
@@ -94,7 +103,7 @@ def generators_for(models: dict, check: CompletionCheck) -> dict:
     if check.cascade:
         from train.cascade import cascaded
 
-        models = cascaded(models)
+        models = cascaded(models, check.cascade_second)
     return scaled(models, check.latent_scale)
 
 
