@@ -49,7 +49,10 @@ class CompletionCheck:
     cascade_second: str = "generator"
     """With ``cascade``: where the second finger comes from, the single-finger generator's
     prediction or (``opposite``) a cloud point across the object from the given finger
-    (:func:`train.cascade.opposite_points`)."""
+    (:func:`train.cascade.opposite_points`). Measured on the paper profile (the Status table's
+    generators and draw): ``opposite`` completes 0.114 / 0.030 (thumb, seen / unseen) and 0.136 /
+    0.116 (index) against 0.523 / 0.165 and 0.610 / 0.303 without the cascade: the pair generator
+    was trained on the dataset's pairs, which do not oppose through the object; off."""
     latent_scale: float = 1.0
     """The spread of the latent samples, z ~ N(0, latent_scale^2 I) (:mod:`train.latent_scale`;
     1: the prior the generators were trained against). Like ``cascade`` it changes how
