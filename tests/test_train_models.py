@@ -435,3 +435,35 @@ def test_spacing_loss_counts_contacting_pairs_nearer_than_the_margin():
     plain.clouds, plain.log = cloud[None], (lambda name, value, **_: logged.__setitem__("plain_" + name, value))
     plain._step((torch.zeros(6, dtype=torch.long), tips), "train")
     assert "plain_train_spacing" not in logged
+
+
+def test_frame_axis_z_takes_a_one_finger_frame_up_the_object_and_turns_with_it_about_z():
+    """With ``frame_axis: z`` a one-finger contact frame on a side of the object has x along the
+    object's z whatever the cloud's spread; completions of a cloud and thumb turned about z turn
+    with them (the principal axis would not matter there); an unknown axis names the field."""
+    import math
+
+    from pregrasp.errors import ManifestError
+    from train.contact_frame import contact_frames, principal_axis
+    from train.cvae import CvaeConfig
+    from train.lit_cvae import LitCvae
+
+    torch.manual_seed(0)
+    gen = LitCvae(encoder=SMALL.__dict__ | {}, cvae={"latent": 3, "hidden": [32], "predict_absent": True,
+                                                     "contact_frame": True, "frame_axis": "z"},
+                  mode="thumb", lr=1e-3, params_hash="x").eval()
+    g = torch.Generator().manual_seed(2)
+    ball = torch.nn.functional.normalize(torch.randn(256, 3, generator=g), dim=-1) * 0.04
+    ball[:, 0] *= 1.5  # an ellipsoid whose principal axis is x
+    thumb = ball[(ball[:, 2].abs() + ball[:, 0].abs()).argmin()][None]  # on its equator, on the side
+    _, r = contact_frames(ball[None], thumb, None, gen._frame_axis(ball[None]))
+    assert abs(float(r[0, 2, 0])) > 0.95  # x along the object's z (on the tangent plane of a 16-point normal)
+    _, r = contact_frames(ball[None], thumb, None, principal_axis(ball[None]))
+    assert abs(float(r[0, 2, 0])) < 0.5  # (the principal axis: across it)
+    a = 0.7
+    rz = torch.tensor([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
+    out = gen.complete(ball, thumb, thumb, 5, torch.Generator().manual_seed(3))
+    turned = gen.complete(ball @ rz.T, thumb @ rz.T, thumb @ rz.T, 5, torch.Generator().manual_seed(3))
+    assert torch.allclose(turned, out @ rz.T, atol=2e-4)
+    with pytest.raises(ManifestError, match="train.cvae.frame_axis"):
+        CvaeConfig.from_dict({"frame_axis": "x"})

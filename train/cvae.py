@@ -135,6 +135,11 @@ class CvaeConfig:
     contact_frame: bool = False
     """Condition on, and predict in, the frame at the given finger's contact, with a depth map of
     the object seen from there (see :mod:`train.contact_frame`)."""
+    frame_axis: str = "principal"
+    """With ``contact_frame`` and one finger given: the frame's x is the cloud's principal axis
+    (``principal``) or the object frame's z (``z``, up in the upright contexts) on the tangent
+    plane. A near-round cloud (the spheres, a cube, at their isotropic scales) has no steady
+    principal axis, so the same grasp takes a different frame from one cloud of it to the next."""
     object_code: bool = True
     """With ``contact_frame``: also feed the object's PointNet++ encoding (else only the depth map
     from the contact, :func:`train.contact_frame.depth_grid`)."""
@@ -178,6 +183,8 @@ class CvaeConfig:
         if cfg.rotation_augment not in ROTATION_KINDS:
             raise ManifestError(f"expected one of {', '.join(ROTATION_KINDS)}, got {cfg.rotation_augment!r}",
                                 field="train.cvae.rotation_augment")
+        if cfg.frame_axis not in ("principal", "z"):
+            raise ManifestError(f"expected principal or z, got {cfg.frame_axis!r}", field="train.cvae.frame_axis")
         for bad in ("stretch_augment", "weight_decay", "condition_jitter_m"):
             if getattr(cfg, bad) < 0:
                 raise ManifestError(f"must be >= 0, got {getattr(cfg, bad)}", field=f"train.cvae.{bad}")

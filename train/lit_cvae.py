@@ -67,7 +67,7 @@ class LitCvae(L.LightningModule):
             u, inv = torch.unique(idx, return_inverse=True)
             clouds = turn(self._into_frames(self.clouds[u], u))
             feat, tips, _ = self._contact_features(self.net.encode_clouds(clouds)[inv], clouds[inv],
-                                                   principal_axis(clouds)[inv], cond, tips)
+                                                   self._frame_axis(clouds)[inv], cond, tips)
             cond = condition(tips[:, 0], tips[:, 1], self.mode)
         elif self.net.crops:
             feat = self.net.encode_crops(turn(self._into_frames(self.clouds[idx], idx)), cond)
@@ -156,6 +156,13 @@ class LitCvae(L.LightningModule):
         return torch.cat([cond.reshape(-1, 1, 2, 3).expand(-1, n, -1, -1),
                           torch.zeros(len(cond), n, 3, 3, dtype=cond.dtype)], dim=2).clone()
 
+    def _frame_axis(self, clouds: torch.Tensor) -> torch.Tensor:
+        """(U, 3) the direction a one-finger contact frame takes its x from, per cloud (U, N, 3):
+        the cloud's principal axis, or the object frame's z (``train.cvae.frame_axis``)."""
+        if self.net.cfg.frame_axis == "z":
+            return torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64).expand(len(clouds), 3)
+        return principal_axis(clouds)
+
     def _contact_features(self, feat: torch.Tensor, clouds: torch.Tensor, axis: torch.Tensor, cond: torch.Tensor,
                           x: torch.Tensor):
         """(features (B, F + GRID_FEATURES x scales + 3), points x (B, ..., 3) in the contact frames, the
@@ -180,7 +187,7 @@ class LitCvae(L.LightningModule):
         enc = self.net.encode_clouds(cloud[None])
         clouds = cloud[None].expand(len(cond), -1, -1)
         feat, given_f, (o, r) = self._contact_features(enc.expand(len(cond), -1), clouds,
-                                                       principal_axis(cloud[None]).expand(len(cond), -1), cond,
+                                                       self._frame_axis(cloud[None]).expand(len(cond), -1), cond,
                                                        torch.stack([thumb, index], 1))
         y, hand = self.net.sample(feat, condition(given_f[:, 0], given_f[:, 1], self.mode), n, generator,
                                   latent_scale, with_hand=True)
