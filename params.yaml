@@ -77,6 +77,7 @@ train:
     rotation_augment: none   # none | z | so3: turn each training batch (train/rotations.py; so3 measured: worse)
     contact_frame: true      # condition and predict in the frame at the given finger's contact (train/contact_frame.py)
     object_code: true        # with it, also the object's encoding (else the depth map from the contact only)
+    frame_axis: z            # one finger given: the frame's x from the object's z, not the cloud's principal axis (README: Models)
     lr: 0.001
     batch: 64
     epochs: 40

@@ -7,7 +7,8 @@ from the frame, a depth map of the object seen from the contact (:func:`depth_gr
 
 Origin at the thumb (the index finger for the index-only generator), z along the inward surface
 normal there, x along the index finger's tangential direction from the thumb (two fingers given)
-or else along the object's principal axis, projected onto the tangent plane. In this frame a grasp
+or else along a direction of the object (its principal axis, or with ``train.cvae.frame_axis: z``
+the object frame's z, up in the upright contexts), projected onto the tangent plane. In this frame a grasp
 reads the same on every object: the other fingers sit across the object at a depth the depth
 map shows directly, and beside the thumb along the surface. In the
 object frame the same grasp sits wherever the mesh author put the object, and on an unseen object
@@ -16,7 +17,10 @@ the generator answers with positions of objects it has seen.
 Ambiguities: the normal comes from the spread of the 16 cloud points nearest the contact and
 points towards the cloud's mean; the principal axis takes its sign from the cloud's skew along it
 (:func:`train.principal_frame.principal_frame`), and is replaced by a fixed perpendicular of the
-normal where it is (nearly) the normal itself. The frame is always a proper rotation.
+normal where it is (nearly) the normal itself. The frame is always a proper rotation. A nearly
+round cloud (a sphere or a cube at an even scale) has no steady principal axis: its sign and
+direction follow the cloud's sampling, so one grasp takes a different frame from one cloud of the
+object to the next, which the object's z does not (the generators' default, README: Models).
 """
 
 from __future__ import annotations
