@@ -140,6 +140,11 @@ def test_add_an_object_and_retrain(tmp_path, hand, monkeypatch):
     with pytest.raises(StageError, match="unknown mode"):
         run_train_cvae(p1, tmp_path / "datagen", tmp_path / "cvae_bad", progress=False, modes=("thumbs",))
     assert not (tmp_path / "cvae_bad").exists()  # refused before anything is written
+    cascading = {**p1, "train": {**p1["train"], "completion_check": {**(p1["train"].get("completion_check") or {}),
+                                                                     "cascade": True}}}
+    with pytest.raises(StageError, match="pair generator"):
+        run_train_cvae(cascading, tmp_path / "datagen", tmp_path / "cvae_bad", progress=False, modes=("thumb",))
+    assert not (tmp_path / "cvae_bad").exists()
     # the standalone evaluation, at the training run's own size, reproduces its figures
     from train.cvae_stage import evaluate_generators
 

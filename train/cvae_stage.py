@@ -185,6 +185,9 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
     if any, are left as they are). Each mode is seeded as in the full run, so a generator fitted
     alone is the one the full run fits (tested); ``metrics.json`` records ``modes``."""
     modes = stage_modes(modes)
+    if "both" not in modes and CompletionCheck.from_dict(params["train"].get("completion_check")).cascade:
+        raise StageError("the cascade completes with the pair generator: fit it too (--modes ...,both)",
+                         path=params_path, field="train.completion_check.cascade")
     tc = train_section(params, params_path)
     cc = tc["cvae"]
     ds = load_dataset(dataset_dir)
