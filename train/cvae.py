@@ -125,12 +125,14 @@ class CvaeConfig:
     the paper profile (thumb alone, 0.15, 20 epochs): 0.346 seen and 0.133 unseen against 0.523
     and 0.165 without (held-out tip error 16.5 mm against 13.6); off."""
     weight_decay: float = 0.0
-    condition_jitter_m: float = 0.0
-    """> 0: each training grasp's given finger(s) moved along the surface by Gaussian noise of this
-    many metres per axis (:mod:`train.condition_jitter`), the fingers to predict left in place."""
     """> 0: decoupled weight decay (AdamW) of every weight, per step times the learning rate.
     Measured on the paper profile (thumb alone, 0.05, 20 epochs): 0.539 seen and 0.141 unseen
     against 0.523 and 0.165 without, the fit unchanged (13.4 mm); off."""
+    condition_jitter_m: float = 0.0
+    """> 0: each training grasp's given finger(s) moved along the surface by Gaussian noise of this
+    many metres per axis (:mod:`train.condition_jitter`), the fingers to predict left in place.
+    Measured on the paper profile (thumb alone, 20 epochs): 0.426 seen and 0.155 unseen at 5 mm,
+    0.409 and 0.098 at 10 mm, against 0.523 and 0.165 without; off."""
 
     contact_frame: bool = False
     """Condition on, and predict in, the frame at the given finger's contact, with a depth map of
@@ -139,7 +141,10 @@ class CvaeConfig:
     """With ``contact_frame`` and one finger given: the frame's x is the cloud's principal axis
     (``principal``) or the object frame's z (``z``, up in the upright contexts) on the tangent
     plane. A near-round cloud (the spheres, a cube, at their isotropic scales) has no steady
-    principal axis, so the same grasp takes a different frame from one cloud of it to the next."""
+    principal axis, so the same grasp takes a different frame from one cloud of it to the next.
+    Measured on the paper profile (20 epochs): thumb alone 0.591 seen and 0.328 unseen with ``z``
+    against 0.523 and 0.165, index alone 0.644 and 0.450 against 0.610 and 0.303; params.yaml
+    sets ``z`` (this default keeps checkpoints made before the option as they were made)."""
     object_code: bool = True
     """With ``contact_frame``: also feed the object's PointNet++ encoding (else only the depth map
     from the contact, :func:`train.contact_frame.depth_grid`)."""
