@@ -17,7 +17,7 @@ import math
 
 import torch
 
-from train.contact_frame import contact_frames
+from train.contact_frame import inward_normals
 
 SECONDS = ("generator", "opposite")
 """Where the cascade's second finger comes from: the single-finger generator's own prediction,
@@ -32,12 +32,10 @@ def opposite_points(cloud: torch.Tensor, given: torch.Tensor, n: int, cone_deg: 
     nearly along the normal). Object frame, metres; ``cloud`` (N, 3)."""
     pts = cloud[:, :3].to(given.dtype)
     B = len(given)
-    axis = torch.zeros(B, 3, dtype=given.dtype)
-    axis[:, 0] = 1.0  # the frame's x is not used, only its normal
-    _, r = contact_frames(pts.expand(B, -1, -1), given, None, axis)
+    n_in = inward_normals(pts.expand(B, -1, -1), given)
     d = pts[None] - given[:, None]  # (B, N, 3)
     dist = d.norm(dim=-1).clamp(min=1e-9)
-    cos = (d * r[:, None, :, 2]).sum(-1) / dist
+    cos = (d * n_in[:, None]).sum(-1) / dist
     ok = (cos >= math.cos(math.radians(cone_deg))) & (dist >= min_gap_m)
     u = torch.rand(B, n, len(pts), generator=generator, dtype=given.dtype)
     pick = torch.where(ok[:, None], u, torch.full_like(u, -1.0)).argmax(-1)  # uniform among the qualifying

@@ -111,8 +111,10 @@ def generators_for(models: dict, check: CompletionCheck) -> dict:
 
 
 def given_fingers(mode: str) -> np.ndarray:
-    """(5,) bool: the fingers a generator of ``mode`` is conditioned on."""
-    return np.array([mode != "index", mode != "thumb", False, False, False])
+    """(5,) bool: the fingers a generator of ``mode`` is conditioned on (:func:`train.cvae.given_fingers`)."""
+    from train.cvae import given_fingers as given_of
+
+    return np.isin(np.arange(5), given_of(mode))
 
 ACTIVE = {"thumb": np.array([1, 0, 1, 1, 1], bool), "index": np.array([0, 1, 1, 1, 1], bool),
           "both": np.ones(5, bool)}

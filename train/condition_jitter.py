@@ -6,7 +6,7 @@ exact contact to its grasps, which on a new contact, of a known object or an uns
 with a neighbour's grasp. Moving the given finger(s) along the surface by a few millimetres each
 time a grasp is drawn (the fingers to predict left where they are) asks for a completion that
 holds over a patch of contacts instead. The move is in the tangent plane of the cloud at the
-contact (the normal as :func:`train.contact_frame.contact_frames` estimates it), so the finger
+contact (the normal as :func:`train.contact_frame.inward_normals` estimates it), so the finger
 stays on the surface to first order, as the given fingers of the evaluation and the planner are.
 """
 
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import torch
 
-from train.contact_frame import contact_frames
+from train.contact_frame import inward_normals
 
 
 def jitter_given(clouds: torch.Tensor, tips: torch.Tensor, fingers: tuple[int, ...], sigma_m: float,
@@ -25,11 +25,8 @@ def jitter_given(clouds: torch.Tensor, tips: torch.Tensor, fingers: tuple[int, .
     if sigma_m <= 0 or not fingers:
         return tips
     out = tips.clone()
-    axis = torch.zeros(len(tips), 3, dtype=tips.dtype)  # the frame's x is not used, only its normal
-    axis[:, 0] = 1.0
     for f in fingers:
-        _, r = contact_frames(clouds, tips[:, f], None, axis)
-        n = r[..., 2]
+        n = inward_normals(clouds, tips[:, f])
         e = torch.randn(tips[:, f].shape, generator=generator, dtype=tips.dtype) * float(sigma_m)
         out[:, f] = tips[:, f] + e - (e * n).sum(-1, keepdim=True) * n
     return out

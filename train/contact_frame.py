@@ -40,6 +40,23 @@ def principal_axis(clouds: torch.Tensor) -> torch.Tensor:
     return principal_frame(clouds[..., :3].double())[1][..., 0]
 
 
+def _inward_normals(xyz: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+    """(B, 3) float64 unit normals at points p (B, 3) of clouds xyz (B, N, 3) (both float64): the
+    least-spread direction of the nearest cloud points, towards the cloud's mean."""
+    nb = gather(xyz, ball_query(xyz, p[:, None], float("inf"), NORMAL_NEIGHBOURS)[:, 0])  # the nearest
+    c = nb - nb.mean(1, keepdim=True)
+    _, vec = torch.linalg.eigh(c.transpose(1, 2) @ c)
+    n = vec[..., 0]
+    inward = ((xyz.mean(1) - p) * n).sum(-1, keepdim=True)
+    return torch.where(inward < 0, -n, n)
+
+
+def inward_normals(clouds: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """(B, 3) the inward surface normal that :func:`contact_frames` takes as z, at contacts
+    ``points`` (B, 3) of clouds (B, N, 3), in the clouds' dtype."""
+    return _inward_normals(clouds[..., :3].double(), points.double()).to(clouds.dtype)
+
+
 def contact_frames(clouds: torch.Tensor, primary: torch.Tensor, secondary: torch.Tensor | None,
                    axis: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(origin (B, 3), R (B, 3, 3)) for clouds (B, N, 3), contacts ``primary`` (B, 3) (the
@@ -49,12 +66,7 @@ def contact_frames(clouds: torch.Tensor, primary: torch.Tensor, secondary: torch
     the inward normal."""
     xyz = clouds[..., :3].double()
     p = primary.double()
-    nb = gather(xyz, ball_query(xyz, p[:, None], float("inf"), NORMAL_NEIGHBOURS)[:, 0])  # the nearest
-    c = nb - nb.mean(1, keepdim=True)
-    _, vec = torch.linalg.eigh(c.transpose(1, 2) @ c)
-    n = vec[..., 0]
-    inward = ((xyz.mean(1) - p) * n).sum(-1, keepdim=True)
-    n = torch.where(inward < 0, -n, n)
+    n = _inward_normals(xyz, p)
     x0 = axis.double() if secondary is None else secondary.double() - p
     x = x0 - (x0 * n).sum(-1, keepdim=True) * n
     # a fixed perpendicular where the axis (nearly) is the normal: the basis vector least along n
