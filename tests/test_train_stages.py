@@ -429,6 +429,27 @@ def test_mining_round_labels_and_retrains_on_both_sets(tmp_path, hand):
     assert score_label_dirs(tmp_path) == [tmp_path / "labels"]  # a score function from before: one set
 
 
+def test_a_score_variant_fitted_alone_is_the_one_fitted_beside_the_others(tmp_path, hand):
+    """Which variants a run lists changes neither a variant's weights nor its hash: the planner's
+    variant fitted alone loads with the params that list them all, and is the same model."""
+    from train.inference import load_score
+    from train.score_stage import run_train_score
+
+    p = _tiny(["036_wood_block"])
+    _pipeline(p, tmp_path)
+    alone = copy.deepcopy(p)
+    alone["train"]["score"]["variants"] = ["no_pretrain"]
+    run_train_score(alone, tmp_path / "labels", tmp_path / "pretrain", tmp_path / "alone", progress=False)
+    both = load_score(p, tmp_path / "score", tmp_path / "labels", "no_pretrain").state_dict()
+    one = load_score(p, tmp_path / "alone", tmp_path / "labels", "no_pretrain").state_dict()
+    assert both.keys() == one.keys()
+    assert all(torch.equal(both[k], one[k]) for k in both)
+    other = copy.deepcopy(p)
+    other["train"]["score"]["epochs"] = 3  # a setting of the fit itself still refuses it
+    with pytest.raises(StageError):
+        load_score(other, tmp_path / "alone", tmp_path / "labels", "no_pretrain")
+
+
 def test_unbalanced_mining_is_one_ranking(cell_and_batch):
     from train.label_mining import MiningConfig, mine_conditions, random_conditions
 

@@ -97,8 +97,8 @@ def run_train_score(params: dict, labels_dir, pretrain_dir: Path, out: Path, par
         if v not in VARIANTS:
             raise StageError(f"unknown score variant '{v}'; valid: {', '.join(VARIANTS)}", path=params_path,
                              field="train.score.variants")
-    for i, v in enumerate(variants):
-        seed_all(int(tc["seed"]) + i)
+    for v in variants:
+        seed_all(int(tc["seed"]) + list(VARIANTS).index(v))  # the same fit whichever others are listed
         model = LitScore(encoder=tc["encoder"], hidden=list(sc["hidden"]), variant=v, lr=float(sc["lr"]),
                          params_hash=phash, local=sc.get("local"))
         layout, pretrained = VARIANTS[v]

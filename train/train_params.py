@@ -31,11 +31,21 @@ def stage_hash(params: dict, *sections: str, upstream: str | None = None) -> str
     """Hash of ``train.seed``, ``train.cloud_points``, ``train.encoder`` and the named
     ``train`` sections, plus the hash of what the stage consumed (``upstream``). The stages that
     certify completions (``cvae``, ``labels``) also hash ``train.completion_check`` when set
-    (the generators' without :data:`SAMPLING_ONLY`)."""
+    (the generators' without :data:`SAMPLING_ONLY`). ``train.score.variants`` is left out: it
+    says which variants a run fits, and each variant is fitted the same whichever others are
+    (seeded by its place in :data:`train.score_net.VARIANTS`), so a score fitted alone (``train
+    score --for-mining``) loads with the params that list all of them."""
     tc = params["train"]
     check = tc.get("completion_check")
     if check is not None and "labels" not in sections:
         check = {k: v for k, v in check.items() if k not in SAMPLING_ONLY} or None
     extra = {"completion_check": check} if check is not None and ({"cvae", "labels"} & set(sections)) else {}
     return params_hash({"seed": tc["seed"], "cloud_points": tc["cloud_points"], "encoder": tc["encoder"],
-                        **{s: tc[s] for s in sections}, **extra, "upstream": upstream})
+                        **{s: _hashed(s, tc[s]) for s in sections}, **extra, "upstream": upstream})
+
+
+def _hashed(section: str, value):
+    """The part of ``train.<section>`` a model's hash covers (see :func:`stage_hash`)."""
+    if section == "score" and isinstance(value, dict):
+        return {k: v for k, v in value.items() if k != "variants"}
+    return value
