@@ -20,6 +20,7 @@ from datagen.grasp_refine import RefineConfig, refine_grasps
 from datagen.surface_projection import PROJECTIONS
 from pregrasp.config_dict import config_from_dict
 from pregrasp.errors import ManifestError
+from train.cvae import given_fingers as given_of
 from train.hand_fk import hand_starts
 
 
@@ -112,8 +113,6 @@ def generators_for(models: dict, check: CompletionCheck) -> dict:
 
 def given_fingers(mode: str) -> np.ndarray:
     """(5,) bool: the fingers a generator of ``mode`` is conditioned on (:func:`train.cvae.given_fingers`)."""
-    from train.cvae import given_fingers as given_of
-
     return np.isin(np.arange(5), given_of(mode))
 
 ACTIVE = {"thumb": np.array([1, 0, 1, 1, 1], bool), "index": np.array([0, 1, 1, 1, 1], bool),

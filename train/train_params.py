@@ -27,6 +27,11 @@ was fitted with: the generators' own hash leaves them out (so setting one does n
 saved generators), the labels' hash keeps them."""
 
 
+RUN_ONLY = {"score": ("variants",)}
+"""``train`` section keys that say what one run fits and nothing about how each model is fitted:
+the models' hash leaves them out (see :func:`stage_hash`)."""
+
+
 def stage_hash(params: dict, *sections: str, upstream: str | None = None) -> str:
     """Hash of ``train.seed``, ``train.cloud_points``, ``train.encoder`` and the named
     ``train`` sections, plus the hash of what the stage consumed (``upstream``). The stages that
@@ -41,11 +46,5 @@ def stage_hash(params: dict, *sections: str, upstream: str | None = None) -> str
         check = {k: v for k, v in check.items() if k not in SAMPLING_ONLY} or None
     extra = {"completion_check": check} if check is not None and ({"cvae", "labels"} & set(sections)) else {}
     return params_hash({"seed": tc["seed"], "cloud_points": tc["cloud_points"], "encoder": tc["encoder"],
-                        **{s: _hashed(s, tc[s]) for s in sections}, **extra, "upstream": upstream})
-
-
-def _hashed(section: str, value):
-    """The part of ``train.<section>`` a model's hash covers (see :func:`stage_hash`)."""
-    if section == "score" and isinstance(value, dict):
-        return {k: v for k, v in value.items() if k != "variants"}
-    return value
+                        **{s: {k: v for k, v in tc[s].items() if k not in RUN_ONLY.get(s, ())} for s in sections},
+                        **extra, "upstream": upstream})
