@@ -137,6 +137,17 @@ def test_add_an_object_and_retrain(tmp_path, hand, monkeypatch):
         full_thumb = again["completion_feasibility"][which]["by_mode"]["thumb"]
         assert {k: v for k, v in r["by_mode"]["thumb"].items() if k != "checks_per_s"} == \
             {k: v for k, v in full_thumb.items() if k != "checks_per_s"}
+    # the other two fitted one at a time into the same folder: its record is the full run's
+    run_train_cvae(p1, tmp_path / "datagen", tmp_path / "cvae_thumb", progress=False, modes=("both",))
+    merged = run_train_cvae(p1, tmp_path / "datagen", tmp_path / "cvae_thumb", progress=False, modes=("index",))
+    on_disk = json.loads((tmp_path / "cvae_thumb" / "metrics.json").read_text())
+    assert on_disk == merged and merged["modes"] == list(again["modes"])
+    assert set(merged["models"]) == set(again["models"])
+    for which, r in again["completion_feasibility"].items():
+        got = merged["completion_feasibility"][which]
+        assert got["mean"] == r["mean"] and got["check_recall_on_dataset_grasps"] == r["check_recall_on_dataset_grasps"]
+        assert {m: {k: v for k, v in b.items() if k != "checks_per_s"} for m, b in got["by_mode"].items()} == \
+            {m: {k: v for k, v in b.items() if k != "checks_per_s"} for m, b in r["by_mode"].items()}
     with pytest.raises(StageError, match="unknown mode"):
         run_train_cvae(p1, tmp_path / "datagen", tmp_path / "cvae_bad", progress=False, modes=("thumbs",))
     assert not (tmp_path / "cvae_bad").exists()  # refused before anything is written

@@ -20,11 +20,11 @@ from datagen.grasp_library import GraspLibrary
 from datagen.shard_io import read_json_record
 from pregrasp.errors import StageError
 from pregrasp.executor import make_executor
-from pregrasp.io.atomic_write import write_json
 from train.completion import CompletionCheck, generators_for, given_fingers
 from train.completion_jobs import RECALL, CheckSettings, run_checks
 from train.cvae import MODES, CvaeConfig
 from train.fitting import make_trainer, save_checkpoint, seed_all
+from train.generator_metrics import write_generator_metrics
 from train.grasp_split import make_split
 from train.inference import load_generators
 from train.lit_cvae import LitCvae
@@ -183,7 +183,10 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
 
     ``modes``: only these generators are fitted and checked (the others' checkpoints in ``out``,
     if any, are left as they are). Each mode is seeded as in the full run, so a generator fitted
-    alone is the one the full run fits (tested); ``metrics.json`` records ``modes``."""
+    alone is the one the full run fits (tested); ``metrics.json`` records ``modes``, and merges
+    into a record of the other modes already in ``out`` (:mod:`train.generator_metrics`): the
+    three fitted one at a time, even side by side, leave the full run's figures. Returns the
+    record as written."""
     modes = stage_modes(modes)
     if "both" not in modes and CompletionCheck.from_dict(params["train"].get("completion_check")).cascade:
         raise StageError("the cascade completes with the pair generator: fit it too (--modes ...,both)",
@@ -229,8 +232,7 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
     # as applied, defaults too: the generators' hash leaves the sampling-only keys out, so two
     # such files can share a hash and still differ in how their figures were drawn
     metrics["completion_check"] = dataclasses.asdict(CompletionCheck.from_dict(params["train"].get("completion_check")))
-    write_json(out / "metrics.json", metrics)
-    return metrics
+    return write_generator_metrics(out, metrics, partial=set(modes) != set(MODES))
 
 
 def evaluate_generators(params: dict, dataset_dir: Path, cvae_dir: Path, grasps_per_cell: int | None = None,
