@@ -28,6 +28,15 @@ from plan.rollout import stage_starts
 from pregrasp.io.atomic_write import write_bytes, write_json
 
 
+def rollout_losses(rollout) -> dict:
+    """Why a path's reported rollout may end with fewer fingers than its modes ask for: stages in
+    which an active finger lost contact or could not be placed (``lost_stages``), and of those the
+    placements refused because the fingertip would start inside an obstacle (``blocked``)."""
+    if not hasattr(rollout, "lost"):  # a baseline's static contacts: nothing simulated
+        return {}
+    return {"lost_stages": int(rollout.lost), "blocked": int(rollout.blocked)}
+
+
 def metrics_of(result, params: dict) -> dict:
     cert = result.certification
     return {
@@ -45,6 +54,7 @@ def metrics_of(result, params: dict) -> dict:
         "paths": [{"nodes": o.nodes.tolist(), "path_score": None if o.path_score is None else round(o.path_score, 6),
                    "mppi_cost": round(o.cost, 6) if np.isfinite(o.cost) else None,
                    "final_mode": o.final_mode, "r_suc": round(o.r_suc, 6), "wall_s": round(o.wall_s, 3),
+                   **rollout_losses(o.rollout),
                    **({"exploded": o.exploded} if o.exploded else {}),
                    **({"rejected": o.rejected} if o.rejected else {}),
                    **({"completion_failures": o.failures} if o.failures else {}),

@@ -653,6 +653,9 @@ def test_a_finger_whose_placement_lies_inside_an_obstacle_stays_detached(world):
     assert np.all(r.stage_contacts[0, 0] == INVALID_TOKEN)
     free = _sim(scene, w, [[a, a]]).run(c, record=True)
     assert free.blocked == 0 and free.record["active"].all()
+    from plan.run_output import rollout_losses  # what a run's metrics say of each path's rollout
+    assert rollout_losses(r) == {"lost_stages": r.lost, "blocked": 1}
+    assert rollout_losses(free) == {"lost_stages": free.lost, "blocked": 0} and rollout_losses(None) == {}
 
 
 def test_graph_queries_with_a_fingertip_inside_an_obstacle_are_blocked(world):
