@@ -245,7 +245,8 @@ LABEL_SOURCES = ("train/score_labels.py", "train/label_mining.py", "train/comple
                  "datagen/surface_projection.py", "datagen/contexts.py", "datagen/state_contexts.py",
                  "pregrasp/feasibility/*.py", "pregrasp/hand/*.py")
 """The source that decides what a label is (the conditions drawn, the completions, the check),
-relative to the repository root: a shard made by other code is recomputed, not resumed (the
+relative to the repository root: a shard made by other code (docstrings, comments and layout
+aside, :func:`pregrasp.io.content_hash.python_source_key`) is recomputed, not resumed (the
 stage is resumable and DVC keeps its output, so after an edit of the check DVC reruns it and,
 without this, every shard made before the edit would have been kept)."""
 
