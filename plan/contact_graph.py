@@ -42,6 +42,10 @@ class ContactGraph:
     adjacency: list[np.ndarray]  # per node, its neighbours (indices into nodes; includes itself)
     all_s_c: np.ndarray  # (F, F) every node's in-context score (before pruning)
     all_s_n: np.ndarray  # (F, F)
+    vc_threshold: float = 0.0  # the s_c a node needs to be in V_c (the top ``top_percent`` of all nodes)
+    s_c_mode: np.ndarray | None = None
+    """(V, 3) in-context score of each kept node per contact mode (thumb only, index only, both;
+    the mean of that mode's 5 queries), for :func:`plan.paths.first_term`; None: not computed."""
 
     @property
     def n_edges(self) -> int:
@@ -76,16 +80,20 @@ def connect(nodes: np.ndarray) -> list[np.ndarray]:
     return [np.flatnonzero((nodes[:, 0] == a) | (nodes[:, 1] == b)) for a, b in nodes]
 
 
-def build_graph(tri: np.ndarray, s_c_all: np.ndarray, s_n_all: np.ndarray, top_percent: float) -> ContactGraph:
-    """Prune the node scores (F, F) each and connect what is kept (see the module docstring)."""
+def build_graph(tri: np.ndarray, s_c_all: np.ndarray, s_n_all: np.ndarray, top_percent: float,
+                s_c_mode_all: np.ndarray | None = None) -> ContactGraph:
+    """Prune the node scores (F, F) each and connect what is kept (see the module docstring);
+    ``s_c_mode_all`` (F, F, 3): the in-context scores per contact mode, kept for the kept nodes."""
     q = 100.0 - float(top_percent)
-    keep_c = s_c_all >= np.percentile(s_c_all, q)
+    vc_threshold = float(np.percentile(s_c_all, q))
+    keep_c = s_c_all >= vc_threshold
     keep_n = s_n_all >= np.percentile(s_n_all, q)
     keep = keep_c | keep_n
     ii, jj = np.nonzero(keep)
     nodes = np.stack([ii, jj], 1)
     return ContactGraph(triangles=tri, nodes=nodes, s_c=s_c_all[ii, jj], s_n=s_n_all[ii, jj], in_vc=keep_c[ii, jj],
-                        adjacency=connect(nodes), all_s_c=s_c_all, all_s_n=s_n_all)
+                        adjacency=connect(nodes), all_s_c=s_c_all, all_s_n=s_n_all,
+                        s_c_mode=None if s_c_mode_all is None else s_c_mode_all[ii, jj], vc_threshold=vc_threshold)
 
 
 def placements_clear(tri: np.ndarray, pts: np.ndarray, pose: np.ndarray, boxes, radius_m: float,
@@ -107,8 +115,9 @@ def query_clear(clear: np.ndarray) -> np.ndarray:
 
 
 def score_nodes(score_fn, tri: np.ndarray, cloud_c: np.ndarray, cloud_n: np.ndarray, seed: int,
-                pose: np.ndarray | None = None, clear_of=None) -> tuple[np.ndarray, np.ndarray]:
-    """(s_c, s_n), each (F, F): mean score of each node's 15 queries with and without context;
+                pose: np.ndarray | None = None, clear_of=None, by_mode: bool = False) -> tuple:
+    """(s_c, s_n), each (F, F): mean score of each node's 15 queries with and without context
+    (``by_mode``: and (F, F, 3) the in-context mean of each mode's 5 queries, thumb, index, both);
     ``pose`` (4, 4) the object's pose in the context (for the prior's exposed surface);
     ``clear_of`` maps the placements (F, 5, 3) to (F, 5) bool (:func:`placements_clear`): in
     context, a query with a finger on a blocked placement scores 0."""
@@ -126,4 +135,6 @@ def score_nodes(score_fn, tri: np.ndarray, cloud_c: np.ndarray, cloud_n: np.ndar
         raw_c = raw_c * query_clear(clear_of(pts)).reshape(-1)
     s_c = (raw_c * w_c).reshape(F, F, -1).mean(-1)
     s_n = (raw_n * w_n).reshape(F, F, -1).mean(-1)
+    if by_mode:
+        return s_c, s_n, (raw_c * w_c).reshape(F, F, 3, PLACEMENTS).mean(-1)
     return s_c, s_n

@@ -1,4 +1,6 @@
-"""Contact paths on the graph, ranked by paper Eq. 2: s_p = s_c(v_1) + sum_{i >= 2} s_n(v_i).
+"""Contact paths on the graph, ranked by paper Eq. 2: s_p = s_c(v_1) + sum_{i >= 2} s_n(v_i), with
+s_c(v_1) taken over the contact modes the path's first stage may use (:func:`first_term`), which
+must keep v_1 in V_c (:func:`first_stage_in_vc`).
 
 The first node must be in V_c; consecutive nodes are neighbours (self-loops allowed). Eq. 2 is a
 sum of per-node terms, so the best paths can be found exactly without listing all of them: a
@@ -30,13 +32,17 @@ def best_paths(g: ContactGraph, n_nodes: int, k: int, distinct_ends: bool = Fals
     # best[v]: up to k (score, path) ending at v
     best: list[list[tuple[float, tuple[int, ...]]]] = [
         [(float(g.s_c[v]), (v,))] if g.in_vc[v] else [] for v in range(V)]
-    for _ in range(n_nodes - 1):
+    for step in range(n_nodes - 1):
         nxt: list[list] = [[] for _ in range(V)]
         for u in range(V):
             if not best[u]:
                 continue
             for v in g.adjacency[u]:
                 for s, p in best[u]:
+                    if step == 0:  # the first stage's modes decide the first term, and whether u may start
+                        s = first_term(g, u, int(v))
+                        if not first_stage_in_vc(g, s):
+                            continue
                     item = (s + float(g.s_n[v]), p + (int(v),))
                     h = nxt[v]
                     if len(h) < k:
@@ -50,10 +56,39 @@ def best_paths(g: ContactGraph, n_nodes: int, k: int, distinct_ends: bool = Fals
     return allp[:k]
 
 
+def first_term(g: ContactGraph, u: int, v: int) -> float:
+    """Eq. 2's first term for a path whose first two nodes are ``u`` then ``v``: s_c(u), over
+    only the contact modes its first stage may use (our addition). By the relocation rule a
+    finger that changes triangle between the two nodes is detached in the first stage, so the
+    first stage runs on the finger(s) that keep theirs: a node whose index finger on the top of
+    the book scores well but whose thumb lies on a face pressed against the neighbour book would
+    otherwise open a path that moves the index away, leaving the first stage the blocked thumb
+    alone (measured on the bookshelf: each of the ten paths tried lost a finger in both stages
+    and ended with none on the book). Both fingers keep their triangles: s_c(u) itself. Without
+    per-mode scores (``g.s_c_mode`` None): s_c(u)."""
+    if g.s_c_mode is None:
+        return float(g.s_c[u])
+    keeps = g.nodes[u] == g.nodes[v]  # (thumb, index) keep their triangle
+    if keeps.all():
+        return float(g.s_c[u])
+    if not keeps.any():  # not an edge of the graph; no first stage could serve it
+        return 0.0
+    return float(g.s_c_mode[u, 0 if keeps[0] else 1])
+
+
+def first_stage_in_vc(g: ContactGraph, term: float) -> bool:
+    """Whether a path whose first term (:func:`first_term`) is ``term`` may start: with per-mode
+    scores, only if that term would put its first node in V_c (a first stage left only a finger
+    whose every placement is blocked scores 0 there); without them, always (V_c was checked)."""
+    return g.s_c_mode is None or term >= g.vc_threshold
+
+
 def all_paths(g: ContactGraph, n_nodes: int) -> list[tuple[float, tuple[int, ...]]]:
     """Every path (for small graphs and tests), sorted high to low."""
     out = [(float(g.s_c[v]), (int(v),)) for v in np.flatnonzero(g.in_vc)]
-    for _ in range(n_nodes - 1):
-        out = [(s + float(g.s_n[v]), p + (int(v),)) for s, p in out for v in g.adjacency[p[-1]]]
+    for step in range(n_nodes - 1):
+        out = [((first_term(g, p[0], int(v)) if step == 0 else s) + float(g.s_n[v]), p + (int(v),))
+               for s, p in out for v in g.adjacency[p[-1]]
+               if step > 0 or first_stage_in_vc(g, first_term(g, p[0], int(v)))]
     out.sort(key=lambda t: (-t[0], t[1]))
     return out

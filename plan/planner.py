@@ -194,18 +194,21 @@ def graph_tip_radius(pc: dict) -> float | None:
     return FingertipConfig.from_dict(pc.get("fingertip")).radius_m if pc.get("graph_clear_placements", False) else None
 
 
-def scene_graph(scene, sf, top_percent: float, seed: int, tip_radius_m: float | None = None):
+def scene_graph(scene, sf, top_percent: float, seed: int, tip_radius_m: float | None = None,
+                first_stage_modes: bool = False):
     """(triangles (F, 3, 3) object frame, :class:`~plan.contact_graph.ContactGraph`) of the scene
     at its initial pose (Algorithm 1: every node scored in context and without). With
     ``tip_radius_m``, in-context queries whose fingertip would start inside an obstacle score 0
-    (the rollout would not place it there)."""
+    (the rollout would not place it there). ``first_stage_modes``: the graph keeps the per-mode
+    in-context scores, so paths rank by the modes their first stage may use
+    (:func:`plan.paths.first_term`, ``plan.first_stage_modes``)."""
     tri = scene.triangles
     cloud_c = sf.cloud(scene.obj.points, scene.object_pose, scene.box_poses, scene.box_half_extents)
     cloud_n = sf.cloud(scene.obj.points, None)
     clear_of = None if tip_radius_m is None else (
         lambda pts: placements_clear(tri, pts, scene.object_pose, scene.boxes, tip_radius_m, BLOCKED_OVERLAP_M))
-    s_c, s_n = score_nodes(sf, tri, cloud_c, cloud_n, seed, scene.object_pose, clear_of)
-    return tri, build_graph(tri, s_c, s_n, top_percent)
+    s_c, s_n, s_c_mode = score_nodes(sf, tri, cloud_c, cloud_n, seed, scene.object_pose, clear_of, by_mode=True)
+    return tri, build_graph(tri, s_c, s_n, top_percent, s_c_mode if first_stage_modes else None)
 
 
 def scene_score(scene, models: Models, params: dict, seed: int, split=None):
@@ -344,7 +347,8 @@ def _plan_scene(scene, models: Models, params: dict, seed: int, progress, rw: Ro
     sf = scene_score(scene, models, params, seed, split=rw.split_rows)  # the idle worker tests closures too
     given = given_path(pc.get("path"), len(scene.obj.graph_faces))
     if given is None:
-        tri, g = scene_graph(scene, sf, float(pc["top_percent"]), seed, graph_tip_radius(pc))
+        tri, g = scene_graph(scene, sf, float(pc["top_percent"]), seed, graph_tip_radius(pc),
+                             bool(pc.get("first_stage_modes", False)))
         paths = [(score, g.nodes[list(path)], tuple(int(v) for v in path))
                  for score, path in best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]),
                                                bool(pc.get("distinct_ends", False)))]

@@ -87,6 +87,37 @@ def test_distinct_ends_takes_the_best_path_to_each_end_node():
         assert len({p[-1] for _, p in plain}) < len(plain)  # without the option the ties share an end
 
 
+def test_first_stage_modes_rank_a_path_by_the_finger_its_first_stage_keeps():
+    """Node (0, 1) scores in context only by its index finger (the thumb's triangle is blocked):
+    a path that then moves the index leaves its first stage the thumb alone and ranks by that
+    mode's score; one that keeps the index ranks by the index's, one that keeps both by s_c."""
+    from plan.paths import first_term
+
+    tri = np.repeat(_tetra(), 1, axis=0)
+    F = len(tri)
+    s_c = np.zeros((F, F))
+    s_c[0, 1] = 0.5
+    s_mode = np.zeros((F, F, 3))
+    s_mode[0, 1] = [0.0, 1.0, 0.5]  # thumb only, index only, both
+    s_n = np.full((F, F), 0.1)
+    s_n[0, 2] = 0.9  # best by s_n: the index moves to triangle 2
+    g = build_graph(tri, s_c, s_n, 100.0, s_mode)
+    ix = {tuple(n): i for i, n in enumerate(g.nodes)}
+    u = ix[(0, 1)]
+    assert first_term(g, u, ix[(0, 2)]) == 0.0  # index moves: the thumb alone
+    assert first_term(g, u, ix[(3, 1)]) == 1.0  # thumb moves: the index alone
+    assert first_term(g, u, u) == 0.5  # both keep theirs: s_c
+    top = {p: sc for sc, p in best_paths(g, 2, len(g.nodes) ** 2)}
+    assert top[(u, ix[(0, 2)])] == pytest.approx(0.0 + 0.9) and top[(u, ix[(3, 1)])] == pytest.approx(1.0 + 0.1)
+    assert [s for s, _ in best_paths(g, 2, 20)] == pytest.approx([s for s, _ in all_paths(g, 2)[:20]])
+    g.vc_threshold = 0.3  # as if V_c's cut lay there: a first stage left the blocked thumb may not start
+    ranked = best_paths(g, 2, len(g.nodes) ** 2)
+    assert (u, ix[(0, 2)]) not in {p for _, p in ranked} and (u, ix[(3, 1)]) in {p for _, p in ranked}
+    assert [(round(s, 9), p) for s, p in ranked] == [(round(s, 9), p) for s, p in all_paths(g, 2)]
+    plain = build_graph(tri, s_c, s_n, 100.0)  # without per-mode scores: the paper's s_c(v_1)
+    assert {p: sc for sc, p in best_paths(plain, 2, len(g.nodes) ** 2)}[(u, ix[(0, 2)])] == pytest.approx(0.5 + 0.9)
+
+
 def test_relocation_rule():
     pairs = np.array([[0, 1], [0, 2], [3, 2]])  # index moves at stage 2, thumb at stage 3
     m, ok = repair_modes(np.array([2, 2, 2]), pairs)
