@@ -133,8 +133,9 @@ def score_nodes(score_fn, tri: np.ndarray, cloud_c: np.ndarray, cloud_n: np.ndar
     w_n[live_n] = score_fn.prior_of(q[live_n])
     if clear_of is not None:
         raw_c = raw_c * query_clear(clear_of(pts)).reshape(-1)
-    s_c = (raw_c * w_c).reshape(F, F, -1).mean(-1)
+    scored_c = raw_c * w_c
+    s_c = scored_c.reshape(F, F, -1).mean(-1)
     s_n = (raw_n * w_n).reshape(F, F, -1).mean(-1)
     if by_mode:
-        return s_c, s_n, (raw_c * w_c).reshape(F, F, 3, PLACEMENTS).mean(-1)
+        return s_c, s_n, scored_c.reshape(F, F, 3, PLACEMENTS).mean(-1)
     return s_c, s_n

@@ -86,9 +86,10 @@ def first_stage_in_vc(g: ContactGraph, term: float) -> bool:
 def all_paths(g: ContactGraph, n_nodes: int) -> list[tuple[float, tuple[int, ...]]]:
     """Every path (for small graphs and tests), sorted high to low."""
     out = [(float(g.s_c[v]), (int(v),)) for v in np.flatnonzero(g.in_vc)]
-    for step in range(n_nodes - 1):
-        out = [((first_term(g, p[0], int(v)) if step == 0 else s) + float(g.s_n[v]), p + (int(v),))
-               for s, p in out for v in g.adjacency[p[-1]]
-               if step > 0 or first_stage_in_vc(g, first_term(g, p[0], int(v)))]
+    if n_nodes > 1:  # the first edge decides the first term, and whether the path may start
+        out = [(t + float(g.s_n[v]), p + (int(v),)) for _, p in out for v in g.adjacency[p[0]]
+               for t in [first_term(g, p[0], int(v))] if first_stage_in_vc(g, t)]
+    for _ in range(n_nodes - 2):
+        out = [(s + float(g.s_n[v]), p + (int(v),)) for s, p in out for v in g.adjacency[p[-1]]]
     out.sort(key=lambda t: (-t[0], t[1]))
     return out

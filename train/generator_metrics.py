@@ -41,7 +41,8 @@ def merge_generator_metrics(old: dict, new: dict) -> dict:
         if o is None or n is None:
             cf[which] = n if o is None else o
             continue
-        by_mode = {m: {**o["by_mode"], **n["by_mode"]}[m] for m in MODES if m in {**o["by_mode"], **n["by_mode"]}}
+        merged = {**o["by_mode"], **n["by_mode"]}
+        by_mode = {m: merged[m] for m in MODES if m in merged}
         rates = [b["rate"] for b in by_mode.values() if b["rate"] is not None]
         cf[which] = {**n, "by_mode": by_mode, "mean": round(sum(rates) / len(rates), 4) if rates else None}
     out["completion_feasibility"] = cf
@@ -63,9 +64,12 @@ def write_generator_metrics(folder: Path, metrics: dict, partial: bool) -> dict:
     """Write ``metrics`` as ``folder/metrics.json``; ``partial`` (a run over fewer than all modes):
     merged into the record already there (:func:`merge_generator_metrics`). Returns what was written."""
     folder = Path(folder)
+    target = folder / "metrics.json"
+    if not partial:  # a full run's record stands alone: nothing to merge, no lock file in the output
+        write_json(target, metrics)
+        return metrics
     with _locked(folder):
-        target = folder / "metrics.json"
-        if partial and target.is_file():
+        if target.is_file():
             try:
                 old = json.loads(target.read_text())
             except (OSError, ValueError):
