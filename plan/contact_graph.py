@@ -46,6 +46,10 @@ class ContactGraph:
     s_c_mode: np.ndarray | None = None
     """(V, 3) in-context score of each kept node per contact mode (thumb only, index only, both;
     the mean of that mode's 5 queries), for :func:`plan.paths.first_term`; None: not computed."""
+    rank_first_stage: bool = True
+    """With ``s_c_mode``: True, a path ranks by its first stage's term (``plan.first_stage_modes``);
+    False, that term only decides whether the path may start and it ranks by s_c(v_1), the
+    paper's Eq. 2 (``plan.first_stage_gate``)."""
 
     @property
     def n_edges(self) -> int:
@@ -81,9 +85,10 @@ def connect(nodes: np.ndarray) -> list[np.ndarray]:
 
 
 def build_graph(tri: np.ndarray, s_c_all: np.ndarray, s_n_all: np.ndarray, top_percent: float,
-                s_c_mode_all: np.ndarray | None = None) -> ContactGraph:
+                s_c_mode_all: np.ndarray | None = None, rank_first_stage: bool = True) -> ContactGraph:
     """Prune the node scores (F, F) each and connect what is kept (see the module docstring);
-    ``s_c_mode_all`` (F, F, 3): the in-context scores per contact mode, kept for the kept nodes."""
+    ``s_c_mode_all`` (F, F, 3): the in-context scores per contact mode, kept for the kept nodes;
+    ``rank_first_stage``: see :class:`ContactGraph`."""
     q = 100.0 - float(top_percent)
     vc_threshold = float(np.percentile(s_c_all, q))
     keep_c = s_c_all >= vc_threshold
@@ -93,7 +98,8 @@ def build_graph(tri: np.ndarray, s_c_all: np.ndarray, s_n_all: np.ndarray, top_p
     nodes = np.stack([ii, jj], 1)
     return ContactGraph(triangles=tri, nodes=nodes, s_c=s_c_all[ii, jj], s_n=s_n_all[ii, jj], in_vc=keep_c[ii, jj],
                         adjacency=connect(nodes), all_s_c=s_c_all, all_s_n=s_n_all,
-                        s_c_mode=None if s_c_mode_all is None else s_c_mode_all[ii, jj], vc_threshold=vc_threshold)
+                        s_c_mode=None if s_c_mode_all is None else s_c_mode_all[ii, jj], vc_threshold=vc_threshold,
+                        rank_first_stage=rank_first_stage)
 
 
 def placements_clear(tri: np.ndarray, pts: np.ndarray, pose: np.ndarray, boxes, radius_m: float,

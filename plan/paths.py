@@ -1,6 +1,7 @@
 """Contact paths on the graph, ranked by paper Eq. 2: s_p = s_c(v_1) + sum_{i >= 2} s_n(v_i), with
-s_c(v_1) taken over the contact modes the path's first stage may use (:func:`first_term`), which
-must keep v_1 in V_c (:func:`first_stage_in_vc`).
+optionally with s_c(v_1) taken over the contact modes the path's first stage may use
+(:func:`first_term`), or with that term only deciding whether the path may start
+(:func:`first_stage_in_vc`; ``ContactGraph.rank_first_stage``).
 
 The first node must be in V_c; consecutive nodes are neighbours (self-loops allowed). Eq. 2 is a
 sum of per-node terms, so the best paths can be found exactly without listing all of them: a
@@ -40,9 +41,10 @@ def best_paths(g: ContactGraph, n_nodes: int, k: int, distinct_ends: bool = Fals
             for v in g.adjacency[u]:
                 for s, p in best[u]:
                     if step == 0:  # the first stage's modes decide the first term, and whether u may start
-                        s = first_term(g, u, int(v))
-                        if not first_stage_in_vc(g, s):
+                        t = first_term(g, u, int(v))
+                        if not first_stage_in_vc(g, t):
                             continue
+                        s = t if g.rank_first_stage else s
                     item = (s + float(g.s_n[v]), p + (int(v),))
                     h = nxt[v]
                     if len(h) < k:
@@ -87,7 +89,8 @@ def all_paths(g: ContactGraph, n_nodes: int) -> list[tuple[float, tuple[int, ...
     """Every path (for small graphs and tests), sorted high to low."""
     out = [(float(g.s_c[v]), (int(v),)) for v in np.flatnonzero(g.in_vc)]
     if n_nodes > 1:  # the first edge decides the first term, and whether the path may start
-        out = [(t + float(g.s_n[v]), p + (int(v),)) for _, p in out for v in g.adjacency[p[0]]
+        out = [((t if g.rank_first_stage else s) + float(g.s_n[v]), p + (int(v),))
+               for s, p in out for v in g.adjacency[p[0]]
                for t in [first_term(g, p[0], int(v))] if first_stage_in_vc(g, t)]
     for _ in range(n_nodes - 2):
         out = [(s + float(g.s_n[v]), p + (int(v),)) for s, p in out for v in g.adjacency[p[-1]]]

@@ -195,20 +195,23 @@ def graph_tip_radius(pc: dict) -> float | None:
 
 
 def scene_graph(scene, sf, top_percent: float, seed: int, tip_radius_m: float | None = None,
-                first_stage_modes: bool = False):
+                first_stage_modes: bool = False, first_stage_gate: bool = False):
     """(triangles (F, 3, 3) object frame, :class:`~plan.contact_graph.ContactGraph`) of the scene
     at its initial pose (Algorithm 1: every node scored in context and without). With
     ``tip_radius_m``, in-context queries whose fingertip would start inside an obstacle score 0
     (the rollout would not place it there). ``first_stage_modes``: the graph keeps the per-mode
     in-context scores, so paths rank by the modes their first stage may use
-    (:func:`plan.paths.first_term`, ``plan.first_stage_modes``)."""
+    (:func:`plan.paths.first_term`, ``plan.first_stage_modes``); ``first_stage_gate``: that term
+    only decides whether a path may start, and paths rank by the paper's Eq. 2
+    (``plan.first_stage_gate``)."""
     tri = scene.triangles
     cloud_c = sf.cloud(scene.obj.points, scene.object_pose, scene.box_poses, scene.box_half_extents)
     cloud_n = sf.cloud(scene.obj.points, None)
     clear_of = None if tip_radius_m is None else (
         lambda pts: placements_clear(tri, pts, scene.object_pose, scene.boxes, tip_radius_m, BLOCKED_OVERLAP_M))
     s_c, s_n, s_c_mode = score_nodes(sf, tri, cloud_c, cloud_n, seed, scene.object_pose, clear_of, by_mode=True)
-    return tri, build_graph(tri, s_c, s_n, top_percent, s_c_mode if first_stage_modes else None)
+    per_mode = first_stage_modes or first_stage_gate
+    return tri, build_graph(tri, s_c, s_n, top_percent, s_c_mode if per_mode else None, first_stage_modes)
 
 
 def scene_score(scene, models: Models, params: dict, seed: int, split=None):
@@ -348,7 +351,7 @@ def _plan_scene(scene, models: Models, params: dict, seed: int, progress, rw: Ro
     given = given_path(pc.get("path"), len(scene.obj.graph_faces))
     if given is None:
         tri, g = scene_graph(scene, sf, float(pc["top_percent"]), seed, graph_tip_radius(pc),
-                             bool(pc.get("first_stage_modes", False)))
+                             bool(pc.get("first_stage_modes", False)), bool(pc.get("first_stage_gate", False)))
         paths = [(score, g.nodes[list(path)], tuple(int(v) for v in path))
                  for score, path in best_paths(g, int(pc["n_stages"]), int(pc["budget_paths"]),
                                                bool(pc.get("distinct_ends", False)))]

@@ -118,6 +118,32 @@ def test_first_stage_modes_rank_a_path_by_the_finger_its_first_stage_keeps():
     assert {p: sc for sc, p in best_paths(plain, 2, len(g.nodes) ** 2)}[(u, ix[(0, 2)])] == pytest.approx(0.5 + 0.9)
 
 
+def test_first_stage_gate_refuses_a_blocked_first_stage_and_keeps_the_paper_ranking():
+    """With the gate alone, node (0, 1)'s paths keep Eq. 2's s_c(v_1) = 0.5; the one whose first
+    stage would keep only the thumb (scored 0 in context) may not start under a V_c cut at 0.3."""
+    tri = _tetra()
+    F = len(tri)
+    s_c = np.zeros((F, F))
+    s_c[0, 1] = 0.5
+    s_mode = np.zeros((F, F, 3))
+    s_mode[0, 1] = [0.0, 1.0, 0.5]
+    s_n = np.full((F, F), 0.1)
+    s_n[0, 2] = 0.9
+    g = build_graph(tri, s_c, s_n, 100.0, s_mode, rank_first_stage=False)
+    ix = {tuple(n): i for i, n in enumerate(g.nodes)}
+    u = ix[(0, 1)]
+    top = {p: sc for sc, p in best_paths(g, 2, len(g.nodes) ** 2)}
+    assert top[(u, ix[(0, 2)])] == pytest.approx(0.5 + 0.9) and top[(u, ix[(3, 1)])] == pytest.approx(0.5 + 0.1)
+    g.vc_threshold = 0.3
+    for n in (2, 3):
+        ranked = best_paths(g, n, len(g.nodes) ** 3)
+        assert all(p[:2] != (u, ix[(0, 2)]) for _, p in ranked)
+        assert any(p[:2] == (u, ix[(3, 1)]) for _, p in ranked)
+        assert [(round(s, 9), p) for s, p in ranked] == [(round(s, 9), p) for s, p in all_paths(g, n)]
+        for sc, p in ranked:
+            assert sc == pytest.approx(g.s_c[p[0]] + sum(g.s_n[v] for v in p[1:]))
+
+
 def test_relocation_rule():
     pairs = np.array([[0, 1], [0, 2], [3, 2]])  # index moves at stage 2, thumb at stage 3
     m, ok = repair_modes(np.array([2, 2, 2]), pairs)
