@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 from plan.rollout_worlds import runs_with_rollout_processes
 from pregrasp.errors import StageError
 from pregrasp.executor import Failure, make_executor
 from pregrasp.io.atomic_write import write_json
-from pregrasp.io.content_hash import params_hash
+from pregrasp.io.content_hash import params_hash, source_hash
 
 _MODELS: dict = {}
 
@@ -33,15 +34,31 @@ NOT_IN_HASH = ("scenarios", "seeds", "rollout_processes")
 simulate the rollout worlds (:mod:`plan.rollout_worlds`)."""
 
 
+PLAN_SOURCES = ("pregrasp/**/*.py", "datagen/*.py", "train/*.py", "plan/*.py")
+"""The code a plan run's result may depend on: the planner and everything below it in the import
+order. Broad on purpose: a planner edit that changes a run must not let ``eval run`` resume the
+run the code before made (it did: a run of an option's first version was kept under its second);
+an edit elsewhere in these packages re-runs plans that would have come out the same, which costs
+time, not trust. Docstrings, comments and layout are not part of it (:func:`source_hash`)."""
+
+
+@lru_cache(maxsize=1)
+def plan_code_version(root: str = str(Path(__file__).resolve().parents[1])) -> str:
+    """Hash of :data:`PLAN_SOURCES` under ``root`` (the repository), once per process (about 1 s)."""
+    return source_hash(root, PLAN_SOURCES)
+
+
 def plan_hash(params: dict, models_dir: Path) -> str:
-    """Hash of the plan settings (less :data:`NOT_IN_HASH`) and of the models' own recorded hashes."""
+    """Hash of the plan settings (less :data:`NOT_IN_HASH`), of the models' own recorded hashes
+    and of the planner's code (:func:`plan_code_version`)."""
     ups = {}
     for sub in ("cvae", "score"):
         p = Path(models_dir) / sub / "metrics.json"
         ups[sub] = json.loads(p.read_text())["params_hash"] if p.is_file() else None
     plan = {k: v for k, v in params["plan"].items() if k not in NOT_IN_HASH}
     return params_hash({"plan": plan, "models": ups, "datagen_ik": params["datagen"].get("ik"),
-                        "completion_check": params.get("train", {}).get("completion_check")})
+                        "completion_check": params.get("train", {}).get("completion_check"),
+                        "code": plan_code_version()})
 
 
 def _models(params: dict, models_dir: Path, dataset_dir: Path):

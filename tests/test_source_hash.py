@@ -50,3 +50,36 @@ def test_other_files_count_by_their_bytes_and_a_missing_pattern_is_an_error(tmp_
     assert _hash(tmp_path, "a: 1\n", "c.yaml") != _hash(tmp_path, "a: 1 \n", "c.yaml")
     with pytest.raises(FileNotFoundError):
         source_hash(tmp_path, ("nothing*.py",))
+
+
+def test_a_planner_code_edit_changes_the_plan_hash_and_a_docstring_edit_does_not(tmp_path, monkeypatch):
+    """``eval run`` resumes a run whose hash matches; the hash must follow the planner's code."""
+    import shutil
+    from pathlib import Path
+
+    import plan.stage as stage
+    from pregrasp.params import resolve_params
+
+    repo = Path(stage.__file__).resolve().parents[1]
+    for pkg in ("pregrasp", "datagen", "train", "plan"):
+        shutil.copytree(repo / pkg, tmp_path / pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    mppi = tmp_path / "plan" / "mppi.py"
+    text = mppi.read_text()
+    p = resolve_params(str(repo / "params.yaml"), "smoke")
+
+    def hashes():
+        stage.plan_code_version.cache_clear()
+        v = stage.plan_code_version(str(tmp_path))
+        monkeypatch.setattr(stage, "plan_code_version", lambda: v)
+        h = stage.plan_hash(p, tmp_path)
+        monkeypatch.undo()
+        return v, h
+
+    base = hashes()
+    assert base[0] == stage.plan_code_version(str(repo))  # the copy is the code
+    mppi.write_text(text.replace('"""', '"""Reworded. ', 1))
+    assert hashes() == base
+    mppi.write_text(text.replace("noise_m: float = 0.03", "noise_m: float = 0.04", 1))
+    changed = hashes()
+    assert changed[0] != base[0] and changed[1] != base[1]
+    stage.plan_code_version.cache_clear()
