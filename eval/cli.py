@@ -78,7 +78,9 @@ def _view(args) -> int:
 def _run(args) -> int:
     import time
 
+    from eval.aggregate import load_experiment_runs
     from eval.experiment_runner import run_experiment
+    from eval.failure_table import failure_table
     from pregrasp.errors import ManifestError
     from pregrasp.manifest.experiment_registry import load_experiment
     from pregrasp.params import resolve_params
@@ -100,6 +102,9 @@ def _run(args) -> int:
         for r in s["runs"]:
             print(f"  {r['cell']} seed {r['seed']}: success {r['success']}, r_suc {r['r_suc']}, N_path {r['n_path']}, "
                   f"{r['wall_time_s']} s{' (resumed)' if r['resumed'] else ''}{' (reused)' if r['reused'] else ''}")
+        these = {(r["cell"], r["seed"]) for r in s["runs"]}
+        ran = [r for r in load_experiment_runs(Path(args.out) / m.id) if (r.get("cell"), r["seed"]) in these]
+        print(f"\nwhere the paths end ({m.id}):\n" + failure_table(ran))
     return 0
 
 

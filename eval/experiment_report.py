@@ -21,6 +21,7 @@ import numpy as np
 from eval.ablation_table import ablation_table
 from eval.aggregate import group, load_experiment_runs
 from eval.baseline_table import baseline_table
+from eval.failure_table import failure_table
 from eval.ik_order_table import ik_order_table
 from eval.main_table import main_table
 from eval.run_timing import read_run_summary, timing_markdown
@@ -69,7 +70,8 @@ def sections(exp_dir: Path, names: list[str] | None = None) -> tuple[list[dict],
         head = (f"Experiment `{n}`: {len(rs)} runs ({len({r.get('cell') for r in rs})} cells x seeds {seeds}), "
                 f"{sum(bool(r['success']) for r in rs)} successful; planning wall time {wall:.1f} s in all; "
                 f"profile: {rs[0].get('profile')}. {m.note}\n\n")
-        out.append({"title": m.title or n, "markdown": head + table_markdown(m, rs, runs), "images": []})
+        ends = f"\nWhere the paths end (every path tried, all seeds):\n\n{failure_table(rs)}"
+        out.append({"title": m.title or n, "markdown": head + table_markdown(m, rs, runs) + ends, "images": []})
     return out, runs
 
 

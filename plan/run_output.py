@@ -37,6 +37,20 @@ def rollout_losses(rollout) -> dict:
     return {"lost_stages": int(rollout.lost), "blocked": int(rollout.blocked)}
 
 
+def object_motion(rollout) -> dict:
+    """How far the path's reported rollout moved the object: its origin's displacement
+    (``object_moved_m``) and the angle of its rotation (``object_turned_deg``) from the start
+    of the first stage to the final state. The first thing to read when no completion passes:
+    a pregrasp that never moved the object leaves it where it cannot be grasped."""
+    if not hasattr(rollout, "stage_poses"):  # a baseline's static contacts: nothing simulated
+        return {}
+    T0, T1 = np.asarray(rollout.stage_poses[0], float), np.asarray(rollout.final_pose, float)
+    R = T1[:3, :3] @ T0[:3, :3].T
+    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    return {"object_moved_m": round(float(np.linalg.norm(T1[:3, 3] - T0[:3, 3])), 5),
+            "object_turned_deg": round(float(np.degrees(np.arccos(cos))), 2)}
+
+
 def metrics_of(result, params: dict) -> dict:
     cert = result.certification
     return {
@@ -54,7 +68,7 @@ def metrics_of(result, params: dict) -> dict:
         "paths": [{"nodes": o.nodes.tolist(), "path_score": None if o.path_score is None else round(o.path_score, 6),
                    "mppi_cost": round(o.cost, 6) if np.isfinite(o.cost) else None,
                    "final_mode": o.final_mode, "r_suc": round(o.r_suc, 6), "wall_s": round(o.wall_s, 3),
-                   **rollout_losses(o.rollout),
+                   **rollout_losses(o.rollout), **object_motion(o.rollout),
                    **({"exploded": o.exploded} if o.exploded else {}),
                    **({"rejected": o.rejected} if o.rejected else {}),
                    **({"completion_failures": o.failures} if o.failures else {}),

@@ -263,6 +263,7 @@ def test_tables_report_and_mcap(tmp_path):
     md = write_report(tmp_path / "exp", tmp_path / "report").read_text()
     assert "## Score function ablation (paper Table 3)" in md
     assert "| Ours (full) | 0.500 (0.000)* | 0.800 (0.050) | -0.300 | 1.000 (0.000)* |" in md  # 1 of 2 succeeded
+    assert "| plate-full | 2 | 0 | 0 | 0 | 0 / 0 / 0 | - | - | 0 | - |" in md  # where the paths end: the stub has none
     assert [r["cell"] for r in read_metrics(tmp_path / "report" / "ablation.mcap")] == ["plate-full"] * 2
     secs = json.loads((tmp_path / "report" / "sections.json").read_text())
     assert set(secs[0]) == {"title", "markdown", "images"}

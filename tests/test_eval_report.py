@@ -324,7 +324,7 @@ def test_tables_report_html_plots_timing_and_hand_joints(tmp_path):
     p.feed(doc)
     p.close()
     assert not p.errors and p.stack == [], (p.errors, p.stack)
-    assert p.tables == 6 and len(p.imgs) == 10  # the timing table and one per experiment; every plot
+    assert p.tables == 11 and len(p.imgs) == 10  # timing; per experiment its table and where the paths end
     for src in p.imgs:
         head, b64 = src.split(",", 1)
         assert head == "data:image/png;base64" and base64.b64decode(b64, validate=True).startswith(PNG_SIG)

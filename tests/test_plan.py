@@ -715,6 +715,31 @@ def test_a_finger_whose_placement_lies_inside_an_obstacle_stays_detached(world):
     assert rollout_losses(free) == {"lost_stages": free.lost, "blocked": 0} and rollout_losses(None) == {}
 
 
+def test_a_run_reports_how_far_each_path_moved_the_object(world):
+    """``object_motion`` against a constructed move (5 cm, a quarter turn) and a simulated push:
+    the recorded first and last poses give the same displacement."""
+    from types import SimpleNamespace
+
+    from plan.run_output import object_motion
+    from pregrasp.manifest.scenario_manifest import rpy_matrix
+
+    T0, T1 = np.eye(4), np.eye(4)
+    T1[:3, :3], T1[:3, 3] = rpy_matrix([0.0, 0.0, 90.0]), [0.03, 0.04, 0.0]
+    got = object_motion(SimpleNamespace(stage_poses=np.stack([T0, T0]), final_pose=T1))
+    assert got == {"object_moved_m": 0.05, "object_turned_deg": 90.0}
+    assert object_motion(None) == {}
+    scene, w = world
+    a, _, tri, n = _top_face_pairs(scene)
+    knots = np.zeros((1, 2, 3, 3))
+    knots[0, 0, :, 0] = -0.3  # the thumb pushes -x into the +x face, hard
+    r = _sim(scene, w, [[a, a]]).run(Controls(modes=np.array([0]), bary=np.full((1, 2, 3), 1 / 3), knots=knots),
+                                     record=True)
+    pose = r.record["object_pose"]
+    m = object_motion(r)
+    assert m["object_moved_m"] > 0.05 and m["object_turned_deg"] > 5.0  # the push moved it
+    assert m["object_moved_m"] == pytest.approx(np.linalg.norm(pose[-1][:3, 3] - pose[0][:3, 3]), abs=1e-3)
+
+
 def test_graph_queries_with_a_fingertip_inside_an_obstacle_are_blocked(world):
     """Placements on the container's bottom face (on the table) are blocked, the top's are clear;
     a query is clear only when each finger it gives is."""
