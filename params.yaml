@@ -140,7 +140,7 @@ plan:
   budget_paths: 10      # paths tried before giving up
   distinct_ends: true   # the budget's paths end in distinct nodes (plan/paths.py)
   first_stage_modes: false   # Eq. 2's s_c(v_1) over the modes the first stage may use (plan/paths.py first_term)
-  first_stage_gate: false    # that term only decides whether a path may start; the ranking stays Eq. 2's
+  first_stage_gate: true     # that term only decides whether a path may start (V_c per first stage); the ranking stays Eq. 2's
   steps_per_stage: 50   # physics steps per stage at 250 Hz
   settle_steps: 50      # then the fingers hold their last targets this long before the final state (plan/rollout.py)
   knots: 7              # K control changes per stage per finger
