@@ -10,7 +10,8 @@ experiment's own folder of the report:
   tolerance rung met): reverse beside forward per scene, mean and std over the runs with motion
   figures (NA where none has them);
 - ``baseline``: ``r_suc.png``, the direct grasp beside the pregrasp planner (ours from ``main``,
-  and the paper's Table 1) per scene.
+  and the paper's Table 1) per scene;
+- every experiment: ``path_ends.png``, where each cell's paths end (:mod:`eval.path_ends_plot`).
 
 Ours is mean and std over the successful runs (:func:`eval.aggregate.aggregate`), NA when every
 run failed; the paper's value is its (mean, std), NA where it reports failure, and absent (no bar)
@@ -28,6 +29,7 @@ from eval.ablation_table import VARIANT_LABELS
 from eval.aggregate import aggregate, group
 from eval.ik_order_table import motion_stat, order_of
 from eval.paper_numbers import TABLE1, TABLE2, TABLE3
+from eval.path_ends_plot import path_ends_plot
 from eval.plots import grouped_bars, main_plots
 from eval.scale_table import scale_label, scale_of
 
@@ -121,7 +123,12 @@ def baseline_plots(runs: list[dict], main_runs: list[dict] | None, out_dir: str 
 
 def experiment_plots(kind: str, runs: list[dict], others: dict[str, list[dict]], out_dir: str | Path) -> list[Path]:
     """The plots of one experiment whose manifest's ``table`` is ``kind``, written into
-    ``out_dir``; ``others``: the runs of every experiment by name (the baseline reads ``main``)."""
+    ``out_dir``, then ``path_ends.png`` (:mod:`eval.path_ends_plot`); ``others``: the runs of
+    every experiment by name (the baseline reads ``main``)."""
+    return _table_plots(kind, runs, others, out_dir) + [path_ends_plot(runs, Path(out_dir) / "path_ends.png")]
+
+
+def _table_plots(kind: str, runs: list[dict], others: dict[str, list[dict]], out_dir: str | Path) -> list[Path]:
     if kind == "main":
         return main_plots(group(runs, lambda m: m["scenario"]), out_dir)
     if kind == "scale":

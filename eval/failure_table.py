@@ -47,6 +47,13 @@ def cell_failures(runs: list[dict]) -> dict:
     }
 
 
+def first_failures_text(f: dict, top: int = 3) -> str:
+    """The ``top`` first failed checks of :func:`cell_failures` ``f``, each with its share of the
+    failed completions (``wrench 0.77, spacing 0.23``); empty when no completion failed."""
+    n = f["failed_completions"]
+    return ", ".join(f"{k} {v / n:.2f}" for k, v in f["first_failures"][:top]) if n else ""
+
+
 def failure_table(runs: list[dict], top: int = 3) -> str:
     """Markdown, one row per cell (in the order the runs first show them); ``top`` first failed
     checks per cell, each with its share of the cell's failed completions."""
@@ -59,7 +66,7 @@ def failure_table(runs: list[dict], top: int = 3) -> str:
         lost = "-" if f["lost_stages"] is None else f"{f['lost_stages']} ({f['blocked']})"
         moved = "-" if f["moved_m"] is None else f"{100 * f['moved_m'][0]:.1f} / {100 * f['moved_m'][1]:.1f}"
         n = f["failed_completions"]
-        first = f"{n}: " + ", ".join(f"{k} {v / n:.2f}" for k, v in f["first_failures"][:top]) if n else "-"
+        first = f"{n}: {first_failures_text(f, top)}" if n else "-"
         lines.append(f"| {cell} | {f['runs']} | {f['paths']} | {f['rejected']} | {f['no_finger']} | {modes} | {lost} | "
                      f"{moved} | {f['completing']} | {first} |")
     return "\n".join(lines) + "\n"

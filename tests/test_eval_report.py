@@ -313,18 +313,19 @@ def test_tables_report_html_plots_timing_and_hand_joints(tmp_path):
     pngs = {"main": ["r_suc", "n_path", "runtime"], "scale": ["r_suc", "n_path"], "ablation": ["r_suc"],
             "ik_order": ["palm_angle", "joint_velocity", "failed_frames"], "baseline": ["r_suc"]}
     for e, stems in pngs.items():
+        stems = stems + ["path_ends"]  # every experiment
         for s in stems:
             assert f"![{s}]({e}/{s}.png)" in md
             assert _png_size((out / e / f"{s}.png").read_bytes())[0] > 400
     secs = json.loads((out / "sections.json").read_text())
     assert [s["title"] for s in secs][0] == "Hardware and wall time"
-    assert sum(len(s["images"]) for s in secs) == 10
+    assert sum(len(s["images"]) for s in secs) == 15
     doc = (out / "report.html").read_text()
     p = _Checker()
     p.feed(doc)
     p.close()
     assert not p.errors and p.stack == [], (p.errors, p.stack)
-    assert p.tables == 11 and len(p.imgs) == 10  # timing; per experiment its table and where the paths end
+    assert p.tables == 11 and len(p.imgs) == 15  # timing; per experiment its table and where the paths end
     for src in p.imgs:
         head, b64 = src.split(",", 1)
         assert head == "data:image/png;base64" and base64.b64decode(b64, validate=True).startswith(PNG_SIG)

@@ -39,3 +39,13 @@ def test_fields_older_runs_lack_are_left_out_not_counted_as_zero():
     assert rows[0] == ("| book | 2 | 4 | 1 | 1 | 0 / 1 / 1 | 3 (2) | 3.0 / 10.0 | 1 | "
                        "35: spacing 0.57, wrench 0.43 |")
     assert rows[1] == "| old | 1 | 1 | 0 | 0 | 1 / 0 / 0 | - | - | 0 | 20: tip_error 1.00 |"
+
+
+def test_path_end_shares_sum_to_one_per_cell_with_paths():
+    from eval.path_ends_plot import PARTS, path_end_shares
+
+    shares = path_end_shares(RUNS)
+    assert list(shares) == ["book", "old"]
+    assert shares["book"] == {"rejected": 0.25, "no finger": 0.25, "thumb": 0.0, "index": 0.25, "both": 0.25}
+    assert all(abs(sum(s[k] for k in PARTS) - 1.0) < 1e-12 for s in shares.values())
+    assert path_end_shares([{"cell": "none", "scenario": "x", "seed": 0}])["none"] == dict.fromkeys(PARTS, 0.0)
