@@ -1,7 +1,8 @@
-"""Contact paths on the graph, ranked by paper Eq. 2: s_p = s_c(v_1) + sum_{i >= 2} s_n(v_i), with
-optionally with s_c(v_1) taken over the contact modes the path's first stage may use
-(:func:`first_term`), or with that term only deciding whether the path may start
-(:func:`first_stage_in_vc`; ``ContactGraph.rank_first_stage``).
+"""Contact paths on the graph, ranked by paper Eq. 2: s_p = s_c(v_1) + sum_{i >= 2} s_n(v_i). Our
+additions: the first stage's term (:func:`first_term`: s_c(v_1) over only the contact modes the
+path's first stage may use) may decide whether the path may start (:func:`first_stage_in_vc`,
+``plan.first_stage_gate``), and may also replace s_c(v_1) in the ranking
+(``ContactGraph.rank_first_stage``, ``plan.first_stage_modes``).
 
 The first node must be in V_c; consecutive nodes are neighbours (self-loops allowed). Eq. 2 is a
 sum of per-node terms, so the best paths can be found exactly without listing all of them: a
