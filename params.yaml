@@ -155,7 +155,7 @@ plan:
   graph_clear_placements: true   # in-context node queries with a fingertip inside an obstacle score 0 (plan/contact_graph.py)
   diversity: false      # true: keep going after the first success and report every distinct one
   fingertip: {radius_m: 0.01, mass_kg: 0.03, k_N_per_m: 50.0, damping_N_s_per_m: 2.0, force_cap_N: 20.0,
-              max_speed_m_s: 0.5,   # uncapped tips reached 2 m/s and landed 6-20 mm deep in the object
+              max_speed_m_s: 0.5,   # in free flight only (uncapped tips reached 2 m/s and landed 6-20 mm deep in the object); never caps a push
               friction_mu: 1.0}     # the pads' (skin on card); null: the object's, and no pad can drag a flat one
   mppi: {samples: 64, iterations: 5, temperature: 5.0, noise_m: 0.03, bary_noise: 0.7, press_m: 0.04,
          lost_penalty: 0.5, speed_penalty: 2.0,   # speed_penalty: per m/s of final object speed

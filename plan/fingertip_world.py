@@ -5,8 +5,19 @@ through contacts, with the scene's friction; the object has its real mass and in
 
 A finger placed on a contact is put clear of the object's collision parts (see
 :meth:`FingertipWorld.place`). A detached finger is parked far from the scene. Every rollout starts
-from a saved physics state (``pack``/``unpack``); with ``canonical`` packing, a replay is
-bit-identical.
+from a saved physics state (:meth:`FingertipWorld.restore`); with ``canonical`` packing, a replay
+is bit-identical.
+
+The tips' speed limit (``max_speed_m_s``) is ours, not PhysX's. PhysX's per-body velocity cap
+clamps the velocity the applied force gives before the contacts are solved, so a tip of mass m
+pressing on something passes it at most m v_max per step: 0.03 kg x 0.5 m/s per 4 ms step is
+3.75 N, whatever the force (measured: a tip pulling the bookshelf's 1.5 kg book at 20 N, capped
+so, left it standing; uncapped, the same pull tipped it 48 degrees in 0.4 s). Here the force is
+limited only while the tip flies free, which is where the speed did harm (tips at 1.5-2 m/s
+landing 6-20 mm deep in the object): a step is free when the tip's velocity is the one the last
+step's force alone would have given it (no contact took anything away); then the force is cut so
+that the tip ends the step at no more than ``max_speed_m_s``. A tip held by a contact gets the full
+PD force, up to ``force_cap_N``.
 """
 
 from __future__ import annotations
@@ -28,6 +39,9 @@ PLACE_CLEARANCE_M = 5e-4
 """Gap (m) left between a placed fingertip and the object's collision parts; the push closes it."""
 PARK = np.array([[0.0, 0.0, 10.0], [1.0, 0.0, 10.0]])
 """Where detached fingertips wait (world, m): far from any scene."""
+FREE_TOLERANCE_M_S = 1e-3
+"""A step was free flight when the tip's velocity is within this of the one its force alone gives
+(PhysX's float32 integration differs by about 1e-7 m/s; a contact takes away far more)."""
 _POS_VEL = struct.Struct("6f")
 _POS = struct.Struct("3f")
 
@@ -40,9 +54,10 @@ class FingertipConfig:
     damping_N_s_per_m: float = 2.0
     force_cap_N: float = 20.0
     max_speed_m_s: float | None = None
-    """PhysX's cap on each fingertip's speed (None: none). A 30 g tip pushed by a few newtons
-    against 2 N s/m of damping reaches 1.5-2 m/s, 6-8 mm per 4 ms step, and lands that deep in
-    the object before the contact stops it (see ``params.yaml: plan.fingertip``)."""
+    """Speed limit (m/s) of a fingertip in free flight (None: none; module docstring). A 30 g tip
+    pushed by a few newtons against 2 N s/m of damping reaches 1.5-2 m/s, 6-8 mm per 4 ms step,
+    and lands that deep in the object before the contact stops it (see ``params.yaml:
+    plan.fingertip``). It never limits the force a tip presses or pulls with through a contact."""
     friction_mu: float | None = None
     """Friction coefficient of the fingertip pads (None: the scene's, like every other material).
     PhysX averages the two coefficients of a contact. With the pads at the object's own mu, a
@@ -71,9 +86,9 @@ class FingertipWorld:
         self.bodies = [self.sim.add_sphere(tip.radius_m, tip.mass_kg, _pose(PARK[i]), f, tip_mu, gravity=False,
                                        lock_rotation=True)
                        for i, f in enumerate(FINGERS)]
-        if tip.max_speed_m_s is not None:
-            for b in self.bodies:
-                b.set_max_linear_velocity(float(tip.max_speed_m_s))
+        self._expected: list = [None, None]
+        """Per tip: the velocity (3 floats) the last step's force alone gives it, None after a
+        placement or a restore (the next step counts as free)."""
         self.dt = cfg.timestep_s
         system = self.sim.scene.physx_system
         self._physx_step = system.step  # what sapien.Scene.step calls, one lookup less per step
@@ -92,6 +107,12 @@ class FingertipWorld:
         self.initial = self.sim.pack(canonical=True)
 
     # -- state ---------------------------------------------------------------------------
+    def restore(self, state: bytes) -> None:
+        """Restore a :meth:`~pregrasp.sim.scene_builder.SimScene.pack` snapshot of this world (e.g.
+        :attr:`initial`); the speed limit's memory of the last step goes with it."""
+        self.sim.unpack(state)
+        self._expected = [None, None]
+
     def object_pose(self) -> np.ndarray:
         return self.sim.object_pose("object")
 
@@ -144,6 +165,7 @@ class FingertipWorld:
         placement's time (measured on a busy machine: 305 us a call against 10 us), for the same pose."""
         b = self.bodies[i]
         b.entity.pose = self._Pose(p=np.asarray(centre, np.float32))
+        self._expected[i] = None
         b.set_linear_velocity(_ZERO3)
         b.set_angular_velocity(_ZERO3)
 
@@ -169,7 +191,9 @@ class FingertipWorld:
         float32 arrays, formed in float64; numpy forms the damping product ``c v`` in float32 (a
         float times a float32 array), which gives the same value whenever c is a power of two, as
         the configured 2 N s/m is: then the forces are bit-identical to the array form. PhysX
-        receives them rounded to float32. The NaN and speed guard of
+        receives them rounded to float32. With ``max_speed_m_s`` a free tip's force is then cut
+        so that the step ends at that speed (module docstring), in the same scalar arithmetic.
+        The NaN and speed guard of
         :meth:`~pregrasp.sim.scene_builder.SimScene.check_state` runs on the same read, the one
         after every ``guard_interval_steps``-th step (``packed_guard``: under 3 us against 34-40 us
         for asking the bodies)."""
@@ -178,6 +202,11 @@ class FingertipWorld:
         pack, unpack, physx_step, sim = self._pack_state, _POS_VEL.unpack_from, self._physx_step, self.sim
         every = sim.cfg.guard_interval_steps
         guard = self._guard or (lambda state: sim.check_state())
+        vmax = t.max_speed_m_s
+        vmax2 = None if vmax is None else float(vmax) ** 2
+        a = self.dt / t.mass_kg  # m/s per N over one step
+        tol2 = FREE_TOLERANCE_M_S ** 2
+        expected = self._expected
         fingers = [(i, self._tip_offsets[i], self.bodies[i].add_force_torque) for i in (0, 1) if active[i]]
         forces = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
         due = False  # the guard checks the state after every tenth step, from the next step's read
@@ -194,6 +223,19 @@ class FingertipWorld:
                 if n > cap:
                     s = cap / n
                     fx, fy, fz = fx * s, fy * s, fz * s
+                if vmax2 is not None:
+                    e = expected[i]
+                    if e is None or (vx - e[0]) ** 2 + (vy - e[1]) ** 2 + (vz - e[2]) ** 2 < tol2:
+                        wx, wy, wz = vx + a * fx, vy + a * fy, vz + a * fz  # the velocity it would end with
+                        w2 = wx * wx + wy * wy + wz * wz
+                        if w2 > vmax2:
+                            r = vmax / w2 ** 0.5
+                            fx, fy, fz = (r * wx - vx) / a, (r * wy - vy) / a, (r * wz - vz) / a
+                            n = (fx * fx + fy * fy + fz * fz) ** 0.5
+                            if n > cap:  # braking from above the limit: at most the cap
+                                s = cap / n
+                                fx, fy, fz = fx * s, fy * s, fz * s
+                    expected[i] = (vx + a * fx, vy + a * fy, vz + a * fz)
                 forces[i] = f = (fx, fy, fz)
                 push(f, _ZERO3)
             physx_step()

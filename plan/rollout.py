@@ -161,7 +161,7 @@ class PathSimulator:
 
     def run(self, c: Controls, record: bool = False) -> Rollout:
         w = self.w
-        w.sim.unpack(w.initial)
+        w.restore(w.initial)
         N = c.knots.shape[0]
         prev_active = np.zeros(2, bool)
         contacts = np.full((2, 3), INVALID_TOKEN)

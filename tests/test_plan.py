@@ -534,6 +534,31 @@ def test_fingertip_speed_cap_holds_a_tip_pushed_at_a_far_target(world):
     assert speeds[0.3] <= 0.3 + 1e-3
 
 
+def test_the_speed_limit_leaves_a_tip_in_contact_its_full_force():
+    """The bookshelf's 1.5 kg book, the index on its top 1 cm behind the front edge, pulled out and
+    pressed down (about 12 N and 16 N): the book tips forward about its front edge. The tip's
+    0.5 m/s limit must not cap the force: PhysX's own velocity cap let a 30 g tip pass at most
+    3.75 N per step, and the book stayed upright. Pressed at a third of that, it stays."""
+    from plan.fingertip_world import FingertipConfig, FingertipWorld
+    from plan.scene import load_scene
+
+    scene = load_scene("bookshelf", PARAMS)
+    cfg = FingertipConfig.from_dict(PARAMS["plan"]["fingertip"])
+    assert cfg.max_speed_m_s == 0.5
+    tilt = {}
+    for scale in (1.0, 1 / 3):
+        w = FingertipWorld(scene, cfg)
+        T0 = w.object_pose()
+        w.place(1, T0[:3, 3] + np.array([0.0, -0.19, 0.2]), np.array([0.0, 0.0, 1.0]))  # on the top face
+        target = w.tip_positions()[1] + scale * np.array([0.0, -0.26, -0.36])
+        for _ in range(100):
+            w.step(np.array([[0.0, 0.0, 10.0], target]), np.array([False, True]))
+        R = T0[:3, :3].T @ w.object_pose()[:3, :3]
+        tilt[scale] = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+    assert tilt[1.0] > 10.0, tilt
+    assert tilt[1 / 3] < 0.5, tilt
+
+
 def test_fingertip_push_is_the_pd_law_of_the_state_before_the_step(world):
     """The scalar force code gives what ``-k (p - target) - c v``, capped, gives on the float32
     arrays PhysX returns, bit for bit; an inactive finger gets no force."""
@@ -804,8 +829,8 @@ def test_untouched_energy_is_the_centre_of_mass_s_not_the_frame_origin_s():
 
 def test_a_fingertip_slides_the_ladder_box_over_the_edge_and_the_trajectory_certifies():
     """The ladder scene's pregrasp is within the fingertip physics: the index pushing the lying
-    cracker box's end face towards the edge (its target ramped to 25 cm ahead over one stage)
-    slides it 2.5-5 cm, after which it rests with more than 2 cm overhanging, and the trajectory
+    cracker box's end face towards the edge (its target ramped to 10 cm ahead over one stage, a
+    push of at most 5 N) slides it 2.5-5 cm, after which it rests with more than 2 cm overhanging, and the trajectory
     passes the physical checks. (Measured with the paper models: from the index then put on
     its top by the edge, 20 of 20 completions pass; the planner's search does not find it.)"""
     from plan.certification import CertificationConfig
@@ -827,7 +852,7 @@ def test_a_fingertip_slides_the_ladder_box_over_the_edge_and_the_trajectory_cert
                         np.array([[top, end], [top, end]]), int(pc["steps_per_stage"]), int(pc.get("settle_steps", 0)))
     K = int(pc["knots"])
     knots = np.zeros((2, 2, K, 3))
-    knots[0, 1, :, 0] = np.linspace(0.0, 0.25, K)  # the index pushes along +x
+    knots[0, 1, :, 0] = np.linspace(0.0, 0.10, K)  # the index pushes along +x
     r = sim.run(Controls(modes=np.array([1, 0]), bary=np.full((2, 2, 3), 1 / 3), knots=knots), record=True)
     slid = r.final_pose[0, 3] - T0[0, 3]
     assert 0.025 < slid < 0.05, slid
