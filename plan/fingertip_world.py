@@ -17,7 +17,8 @@ limited only while the tip flies free, which is where the speed did harm (tips a
 landing 6-20 mm deep in the object): a step is free when the tip's velocity is the one the last
 step's force alone would have given it (no contact took anything away); then the force is cut so
 that the tip ends the step at no more than ``max_speed_m_s``. A tip held by a contact gets the full
-PD force, up to ``force_cap_N``.
+PD force, up to ``force_cap_N``. So a tip that leaves a contact in a step may end that one step
+faster than the limit (at most ``force_cap_N`` dt / m faster: 2.7 m/s, 1 cm); the next step brakes it.
 """
 
 from __future__ import annotations
