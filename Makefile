@@ -5,10 +5,11 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: help install assets demo tables retrain test test-slow bench clean
+.PHONY: help install assets demo paper-models tables retrain test test-slow bench clean
 
 help:
 	@echo "make demo       small end-to-end pipeline run (smoke profile)"
+	@echo "make paper-models  the paper profile's dataset and the models the planner uses (about 2 h 10 min on 2 cores)"
 	@echo "make tables     the paper's experiments (Tables 1-3, IK order, baseline) with the paper profile"
 	@echo "make retrain    after adding manifests/objects/<id>.yaml: new shards and labels, retrained models"
 	@echo "make test       the test suite (default markers: not slow)"
@@ -42,6 +43,30 @@ demo: assets
 	@echo "  plans:           data/plan/summary.json, data/plan/<scenario>/seed<S>/{metrics.json,trajectory.npz}"
 	@echo "  report:          data/report/report.md and report.html (main table beside the paper's, plots), data/report/main.mcap"
 	@echo "  experiments:     data/tables/report.md and report.html (smoke: the ablation on food_container), PNGs, <name>.mcap"
+
+# The paper profile's dataset and the models the planner uses, without DVC: datagen, then the three
+# generators (one process per mode, one thread each) beside the encoder pretraining, the score
+# labels, and the planner's score variant alone (`--for-mining`: the others are for the ablation).
+# Resumable: datagen and the labels resume their cells, a finished fit is not redone. Then:
+# make tables MODELS=$(PAPER_OUT)/models DATASET=$(PAPER_OUT)/dataset
+PAPER_OUT ?= data/paper
+# MODELS_PROFILE=smoke: the same chain in minutes (a check of the target)
+MODELS_PROFILE ?= paper
+paper-models: assets
+	@mkdir -p $(PAPER_OUT)/done
+	$(BIN)/pregrasp datagen --profile $(MODELS_PROFILE) --out $(PAPER_OUT)/dataset
+	OMP_NUM_THREADS=1 MKL_NUM_THREADS=1; export OMP_NUM_THREADS MKL_NUM_THREADS; pids=""; \
+	for m in thumb index both; do \
+	  test -f $(PAPER_OUT)/done/cvae_$$m || { $(BIN)/pregrasp train cvae --profile $(MODELS_PROFILE) --dataset $(PAPER_OUT)/dataset \
+	    --out $(PAPER_OUT)/models/cvae --modes $$m > $(PAPER_OUT)/cvae_$$m.log 2>&1 && touch $(PAPER_OUT)/done/cvae_$$m; } & pids="$$pids $$!"; \
+	done; \
+	test -f $(PAPER_OUT)/done/pretrain || { $(BIN)/pregrasp train pretrain --profile $(MODELS_PROFILE) --dataset $(PAPER_OUT)/dataset \
+	  --out $(PAPER_OUT)/models/pretrain > $(PAPER_OUT)/pretrain.log 2>&1 && touch $(PAPER_OUT)/done/pretrain; } & pids="$$pids $$!"; \
+	for p in $$pids; do wait $$p || { echo "a fit failed: see $(PAPER_OUT)/*.log"; exit 1; }; done
+	$(BIN)/pregrasp train labels --profile $(MODELS_PROFILE) --dataset $(PAPER_OUT)/dataset --cvae $(PAPER_OUT)/models/cvae \
+		--out $(PAPER_OUT)/models/labels
+	test -f $(PAPER_OUT)/done/score || { $(BIN)/pregrasp train score --profile $(MODELS_PROFILE) --labels $(PAPER_OUT)/models/labels \
+		--pretrain $(PAPER_OUT)/models/pretrain --for-mining --out $(PAPER_OUT)/models/score && touch $(PAPER_OUT)/done/score; }
 
 # The paper profile's experiments (params.yaml eval.experiments: main, scale, ablation, ik_order,
 # baseline; 3 seeds, 10 paths), resumable: an interrupted run loses no finished plan run. MODELS and
