@@ -105,11 +105,16 @@ def grouped_bars(path: str | Path, groups: Sequence[str], series: dict[str, Sequ
                  ylabel: str, ylim: tuple[float, float] | None = None, hline: tuple[float, str] | None = None,
                  na_label: str = "NA (every run failed)", dpi: int = 110) -> Path:
     """Write :func:`grouped_bars_figure` as a PNG at ``path`` and return ``path``."""
-    plt = pyplot()
     fig = grouped_bars_figure(groups, series, title=title, ylabel=ylabel, ylim=ylim, hline=hline, na_label=na_label)
+    return save_png(fig, path, dpi)
+
+
+def save_png(fig, path: str | Path, dpi: int = 110) -> Path:
+    """Write ``fig`` as a PNG at ``path`` (atomically, with no software stamp, so the same figure
+    gives the same bytes), close it and return ``path``."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
-    plt.close(fig)
+    pyplot().close(fig)
     write_bytes(Path(path), buf.getvalue())
     return Path(path)
 
