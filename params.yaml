@@ -159,7 +159,8 @@ plan:
               friction_mu: 1.0}     # the pads' (skin on card); null: the object's, and no pad can drag a flat one
   mppi: {samples: 64, iterations: 5, temperature: 5.0, noise_m: 0.03, bary_noise: 0.7, press_m: 0.04,
          lost_penalty: 0.5, speed_penalty: 2.0,   # speed_penalty: per m/s of final object speed
-         drag_m: 0.0}   # ramped drag noise per stage and finger (plan/mppi.py; 0.08 measured: tips more, solves nothing)
+         drag_m: 0.0,   # ramped drag noise per stage and finger (plan/mppi.py; 0.08 measured: tips more, solves nothing)
+         restarts: 1}   # independent MPPI runs per path, the cheapest rollout kept (the public implementation: 3)
   certification: {max_penetration_m: 0.005, max_energy_gain_J: 0.0001, max_final_speed_m_s: 0.05,
                   max_replay_error_m: 0.000001}
   motion:               # hand motion synthesis (paper 4.4), plan/motion_config.py

@@ -50,6 +50,9 @@ class MppiConfig:
     speed_penalty: float = 0.0  # per m/s of final object speed
     mode_learning_rate: float = 0.5
     normalize: bool = False
+    restarts: int = 1
+    """Independent MPPI runs per path, each from the initial sampling distribution (``iterations``
+    each); the path keeps the cheapest rollout of all. The public implementation ran 3."""
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "MppiConfig":
@@ -111,10 +114,11 @@ def drag_noise(rng: np.random.Generator, samples: int, stages: int, knots: int, 
 
 def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, rng: np.random.Generator,
              keep: int = 1, run_many=None):
-    """MPPI on one path; returns (best controls, best cost, cost history per iteration (I, S),
-    elite): ``elite`` lists (cost, controls) of the ``keep`` cheapest rollouts that ran and kept the
-    finger-relocation rule, over all iterations, cheapest first (its first entry is the best unless
-    only rule-breaking rollouts were cheaper; none kept the rule: the best alone).
+    """MPPI on one path; returns (best controls, best cost, cost history per iteration
+    (restarts x iterations, S), elite): ``elite`` lists (cost, controls) of the ``keep`` cheapest
+    rollouts that ran and kept the finger-relocation rule, over all restarts and iterations,
+    cheapest first (its first entry is the best unless only rule-breaking rollouts were cheaper;
+    none kept the rule: the best alone).
 
     ``run_many``: list of Controls -> their Rollouts (None where the simulation exploded), e.g.
     :meth:`plan.rollout_worlds.RolloutWorlds.run`; None: one after the other in ``sim``."""
@@ -124,11 +128,11 @@ def optimize(sim: PathSimulator, score_fn, scene, cfg: MppiConfig, knots: int, r
     N = len(sim.pairs)
     T0 = scene.object_pose
     inward = np.stack([[-(T0[:3, :3] @ sim.tri_normals[sim.pairs[i, f]]) for f in (0, 1)] for i in range(N)])
-    mean_knots = np.repeat((cfg.press_m * inward)[:, :, None, :], knots, axis=2)  # (N, 2, K, 3)
-    mean_logits = np.zeros((N, 2, 3))
-    mode_p = np.full((N, 3), 1.0 / 3.0)
+    initial_knots = np.repeat((cfg.press_m * inward)[:, :, None, :], knots, axis=2)  # (N, 2, K, 3)
     best, best_cost, history, pool = None, np.inf, [], []
-    for _ in range(cfg.iterations):
+    for it in range(max(int(cfg.restarts), 1) * cfg.iterations):
+        if it % cfg.iterations == 0:  # a (re)start: back to the initial sampling distribution
+            mean_knots, mean_logits, mode_p = initial_knots, np.zeros((N, 2, 3)), np.full((N, 3), 1.0 / 3.0)
         S = cfg.samples
         kn = mean_knots[None] + cfg.noise_m * rng.normal(size=(S, *mean_knots.shape))
         if cfg.drag_m > 0:

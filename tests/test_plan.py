@@ -956,3 +956,30 @@ def test_plan_time_figure_stacks_the_phases_and_skips_rollouts_only_runs(tmp_pat
     assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert plan_time_figure([{"scenario": "ruler", "ratio": 0.4}], tmp_path / "none.png") is None
     assert not (tmp_path / "none.png").exists()
+
+
+def test_each_mppi_restart_samples_from_the_initial_distribution_and_the_best_is_over_all(monkeypatch):
+    """Iterations pull the knots' mean towards the cheap side; a restart draws around the start again."""
+    import types
+
+    import plan.mppi as mppi
+
+    drawn = []
+
+    class Sim:
+        pairs = np.array([[0, 1]])
+        tri_normals = np.array([[1.0, 0, 0], [-1.0, 0, 0]])
+
+        def run(self, c):
+            drawn.append(c.knots.copy())
+            return types.SimpleNamespace(cost=-float(c.knots[..., 0].sum()))  # cheaper the further +x
+
+    monkeypatch.setattr(mppi, "rollout_costs", lambda rolls, *a: np.array([r.cost for r in rolls]))
+    scene = types.SimpleNamespace(object_pose=np.eye(4))
+    cfg = mppi.MppiConfig(samples=32, iterations=4, temperature=50.0, press_m=0.0, noise_m=0.05, restarts=2)
+    best, cost, hist, _ = mppi.optimize(Sim(), None, scene, cfg, 3, np.random.default_rng(1))
+    assert hist.shape == (8, 32)
+    mean_x = np.array([np.mean([k[..., 0].mean() for k in drawn[i * 32:(i + 1) * 32]]) for i in range(8)])
+    assert mean_x[3] > 0.05 and mean_x[7] > 0.05  # each run moved its mean well past the noise
+    assert abs(mean_x[0]) < 0.02 and abs(mean_x[4]) < 0.02  # the second run starts where the first did
+    assert cost == hist.min() and -float(best.knots[..., 0].sum()) == cost
