@@ -168,6 +168,11 @@ def _probe(args) -> int:
     scene = load_scene(args.scenario, params)
     models = load_models(params, Path(args.models), Path(args.dataset))
     sf = scene_score(scene, models, params, int(args.seed))
+    pool = None
+    if args.conditions_from == "dataset":  # the dataset's own pairs of this object at this scale
+        from plan.pose_probe import dataset_grasps_of
+
+        pool = dataset_grasps_of(Path(args.dataset), scene.manifest.object, scene.manifest.scale, args.dataset_context)
     rows = []
     for pr in probes:
         with tqdm(desc=f"{scene.manifest.id} {pr.label}", unit="condition", leave=False) as bar:
@@ -177,7 +182,7 @@ def _probe(args) -> int:
 
             r = probe_pose(scene, models, pr, params, int(args.conditions), int(args.completions), int(args.seed), tick,
                            seed_search=not args.no_seed_search, mode=args.mode, source=args.conditions_from,
-                           score=sf)
+                           score=sf, dataset_grasps=pool)
         rows.append(r)
         ex, ms = r["seed_search"], r["mean_score"]
         print(f"{scene.manifest.id} {r['label']} ({args.mode}, {args.conditions_from}): {r['feasible']} of "
@@ -281,9 +286,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--conditions", type=int, default=30,
                    help="thumb-index pairs (or single contacts) sampled on the exposed surface per pose; with "
                         "--conditions-from certified, the certified grasps sought per pose")
-    b.add_argument("--conditions-from", choices=("exposed", "certified"), default="exposed",
+    b.add_argument("--conditions-from", choices=("exposed", "certified", "dataset"), default="exposed",
                    help="exposed: random exposed surface samples; certified: the thumb and/or index of grasps the "
-                        "datagen seed search certifies at the pose (pairs known to complete)")
+                        "datagen seed search certifies at the pose (pairs known to complete); dataset: those of "
+                        "the dataset's grasps of the scene's object at its scale (pairs the generator fitted on)")
+    b.add_argument("--dataset-context", default=None,
+                   help="with --conditions-from dataset: only the grasps of this datagen context (default: all)")
     b.add_argument("--completions", type=int, default=20, help="generator samples per pair (plan.completions)")
     b.add_argument("--no-seed-search", action="store_true",
                    help="skip the datagen seed search for any certified grasp at each pose")

@@ -42,9 +42,10 @@ from train.cvae import INVALID_TOKEN
 
 PROBE_MODES = ("both", "thumb", "index")
 """Which fingers a probe gives the generator: a thumb-index pair, or one contact of either."""
-CONDITION_SOURCES = ("exposed", "certified")
-"""Where a probe's conditions come from: random exposed surface samples, or the thumb and index of
-grasps the seed search certifies at the pose."""
+CONDITION_SOURCES = ("exposed", "certified", "dataset")
+"""Where a probe's conditions come from: random exposed surface samples, the thumb and index of
+grasps the seed search certifies at the pose, or those of the dataset's own grasps of the object
+at the scene's scale (:func:`dataset_grasps_of`: pairs the generator was fitted on)."""
 MODE_ACTIVE = {"both": (True, True), "thumb": (True, False), "index": (False, True)}
 
 OPPOSED_DOT = -0.3
@@ -160,6 +161,23 @@ def grasps_exist(cell, params: dict, n_seeds: int = 3, min_angle_deg: float = 30
              "stats": {k: int(v) for k, v in sorted(cell.stats.items())}}, contacts)
 
 
+def dataset_grasps_of(folder, object_id: str, scale, context: str | None = None) -> np.ndarray:
+    """Contacts (n, 5, 3), object frame, thumb..little, of every grasp in the datagen folder of
+    ``object_id`` at the per-axis ``scale`` (3,) (and in ``context`` if given): where the scene
+    holds a training object at a training scale, these are conditions the generator was fitted
+    on, known to complete in their own contexts. PregraspError naming the folder if none."""
+    from datagen.dataset import load_dataset
+
+    ds = load_dataset(folder)
+    keep = (ds.object_id == object_id) & np.all(np.abs(ds.scale - np.asarray(scale, float)) < 1e-6, axis=1)
+    if context is not None:
+        keep &= ds.context_id == context
+    if not keep.any():
+        at = f"{object_id} at scale {list(map(float, scale))}" + ("" if context is None else f" in {context}")
+        raise PregraspError(f"the dataset holds no grasp of {at}", path=folder, field="--conditions-from")
+    return ds.contacts[keep]
+
+
 CERTIFIED_MIN_ANGLE_DEG = 15.0
 """Palm approaches of the certified grasps a probe takes conditions from differ by at least this:
 half the seed search's 30 degrees, since at a tight pose it finds few grasps, and the conditions
@@ -187,13 +205,14 @@ def condition_scores(scene, sf, conds: np.ndarray, pose: np.ndarray) -> np.ndarr
 
 def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, completions: int, seed: int,
                progress=None, seed_search: bool = True, mode: str = "both", source: str = "exposed",
-               score=None) -> dict:
+               score=None, dataset_grasps: np.ndarray | None = None) -> dict:
     """One probe pose's figures: the conditions (thumb-index pairs, or single contacts of the
     finger ``mode`` gives; ``source`` :data:`CONDITION_SOURCES`: ``conditions`` sampled on the
     exposed surface, or the given fingers of up to ``conditions`` grasps the seed search
-    certifies at the pose), completions checked and feasible, the share of conditions with at
-    least one feasible completion, the best condition's r_suc, the first failed test per
-    infeasible completion, the moved object's overlap with the environment, and (with
+    certifies at the pose, or of up to ``conditions`` of ``dataset_grasps`` (n, 5, 3) object frame,
+    drawn without replacement: :func:`dataset_grasps_of`), completions checked and feasible, the
+    share of conditions with at least one feasible completion, the best condition's r_suc, the
+    first failed test per infeasible completion, the moved object's overlap with the environment, and (with
     ``seed_search``, always with ``certified``) what :func:`grasps_exist` finds there;
     ``per_condition`` lists each condition's contacts (object frame, m), r_suc and its ``score``
     (``score``, a :class:`plan.score_function.ScoreFunction`, in context at the pose; None
@@ -218,6 +237,11 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
     if source == "certified":
         exist, grasps = grasps_exist(cell, params, conditions, CERTIFIED_MIN_ANGLE_DEG)
         P = certified_contacts(grasps, mode)
+    elif source == "dataset":
+        if dataset_grasps is None or len(dataset_grasps) == 0:
+            raise PregraspError("no dataset grasps given for conditions from the dataset", field="--conditions-from")
+        pick = rng.choice(len(dataset_grasps), size=min(int(conditions), len(dataset_grasps)), replace=False)
+        P = certified_contacts(np.asarray(dataset_grasps, float)[np.sort(pick)], mode)
     else:
         P = exposed_contacts(pts, nrm, T, scene.boxes, conditions, reach, rng, mode)
     s_in = condition_scores(scene, score, P, T)
@@ -295,4 +319,5 @@ def render_probe(scene, row: dict, path) -> Path:
 
 
 __all__ = ["CONDITION_SOURCES", "PROBE_MODES", "ProbePose", "certified_contacts", "condition_scores",
-           "environment_overlap_m", "exposed_contacts", "exposed_pairs", "grasps_exist", "probe_pose", "render_probe"]
+           "dataset_grasps_of", "environment_overlap_m", "exposed_contacts", "exposed_pairs", "grasps_exist",
+           "probe_pose", "render_probe"]

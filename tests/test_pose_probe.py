@@ -176,3 +176,46 @@ def test_certified_conditions_are_the_given_fingers_of_grasps_the_seed_search_ce
     assert all(p["score"] is None for p in r["per_condition"])
     with pytest.raises(PregraspError, match="--conditions-from"):
         probe_pose(scene, models, ProbePose.parse("start"), params, 1, 1, 0, source="dataset")
+
+
+def test_dataset_conditions_are_the_given_fingers_of_the_object_s_grasps_at_the_scene_s_scale(foam_brick_grasps,
+                                                                                           monkeypatch, tmp_path):
+    """``--conditions-from dataset``: the dataset's grasps of the scene's object at its scale (one
+    context if asked), drawn without replacement; none there is a one-line error naming the folder."""
+    import types
+
+    import datagen.dataset
+    from datagen.grasp_library import GraspLibrary
+    from datagen.stage import cell_seed as seed_of
+    from plan.planner import Models
+    from plan.pose_probe import dataset_grasps_of, probe_pose
+    from plan.scene import load_scene
+    from pregrasp.params import resolve_params
+
+    g = np.arange(4 * 15, dtype=float).reshape(4, 5, 3)
+    fake = types.SimpleNamespace(object_id=np.array(["a", "a", "b", "a"]), context_id=np.array(["table", "wall"] * 2),
+                                 scale=np.array([[1.0, 1, 1], [1, 1, 1], [1, 1, 1], [0.5, 1, 1]]), contacts=g)
+    monkeypatch.setattr(datagen.dataset, "load_dataset", lambda folder: fake)
+    assert (dataset_grasps_of(tmp_path, "a", (1, 1, 1)) == g[:2]).all()
+    assert (dataset_grasps_of(tmp_path, "a", (1, 1, 1), "wall") == g[1:2]).all()
+    assert (dataset_grasps_of(tmp_path, "a", (0.5, 1, 1)) == g[3:]).all()
+    with pytest.raises(PregraspError, match="no grasp of b at scale") as e:
+        dataset_grasps_of(tmp_path, "b", (0.5, 1, 1))
+    assert str(tmp_path) in str(e.value)
+
+    cell, batch = foam_brick_grasps
+    params = resolve_params("params.yaml", "smoke")
+    scene = load_scene("sanity_foam_brick", params)
+    scene = dataclasses.replace(scene, object_pose=cell.T, boxes=list(cell.ctx.boxes))
+    library = GraspLibrary(batch.contacts, batch.hand_q, np.repeat(cell.T[None], len(batch), 0))
+    models = Models(score=None, cvae={"both": _OneGrasp(batch.contacts[0])}, library=library, cloud_points=64)
+    r = probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=2, seed_search=False,
+                   seed=seed_of(0, "061_foam_brick__table__s1.000-1.000-1.000"), source="dataset",
+                   dataset_grasps=batch.contacts)
+    assert r["conditions_from"] == "dataset" and r["conditions"] == 2
+    given = {tuple(np.round(c["thumb_obj_m"], 5)) for c in r["per_condition"]}
+    assert given <= {tuple(np.round(t, 5)) for t in batch.contacts[:, 0]}  # thumbs of the dataset's grasps
+    assert r["feasible"] >= 1, r["failures"]
+    with pytest.raises(PregraspError, match="no dataset grasps"):
+        probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=2, seed_search=False,
+                   seed=0, source="dataset")
