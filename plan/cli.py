@@ -286,10 +286,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--conditions", type=int, default=30,
                    help="thumb-index pairs (or single contacts) sampled on the exposed surface per pose; with "
                         "--conditions-from certified, the certified grasps sought per pose")
-    b.add_argument("--conditions-from", choices=("exposed", "certified", "dataset"), default="exposed",
+    b.add_argument("--conditions-from", choices=("exposed", "certified", "dataset", "top_scored"), default="exposed",
                    help="exposed: random exposed surface samples; certified: the thumb and/or index of grasps the "
                         "datagen seed search certifies at the pose (pairs known to complete); dataset: those of "
-                        "the dataset's grasps of the scene's object at its scale (pairs the generator fitted on)")
+                        "the dataset's grasps of the scene's object at its scale (pairs the generator fitted on); "
+                        "top_scored: the exposed ones the score ranks highest of 100 times as many (where the "
+                        "planner, maximising the score, would go)")
     b.add_argument("--dataset-context", default=None,
                    help="with --conditions-from dataset: only the grasps of this datagen context (default: all)")
     b.add_argument("--completions", type=int, default=20, help="generator samples per pair (plan.completions)")

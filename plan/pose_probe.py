@@ -42,10 +42,15 @@ from train.cvae import INVALID_TOKEN
 
 PROBE_MODES = ("both", "thumb", "index")
 """Which fingers a probe gives the generator: a thumb-index pair, or one contact of either."""
-CONDITION_SOURCES = ("exposed", "certified", "dataset")
+CONDITION_SOURCES = ("exposed", "certified", "dataset", "top_scored")
 """Where a probe's conditions come from: random exposed surface samples, the thumb and index of
-grasps the seed search certifies at the pose, or those of the dataset's own grasps of the object
-at the scene's scale (:func:`dataset_grasps_of`: pairs the generator was fitted on)."""
+grasps the seed search certifies at the pose, those of the dataset's own grasps of the object
+at the scene's scale (:func:`dataset_grasps_of`: pairs the generator was fitted on), or the
+exposed conditions the score function ranks highest among :data:`TOP_SCORED_POOL` times as
+many random ones: where the planner, which maximises the score, would go. Whether those
+complete says whether the score can be trusted as an objective at the pose."""
+TOP_SCORED_POOL = 100
+"""``top_scored`` ranks this many random exposed conditions per condition it keeps."""
 MODE_ACTIVE = {"both": (True, True), "thumb": (True, False), "index": (False, True)}
 
 OPPOSED_DOT = -0.3
@@ -210,9 +215,11 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
     finger ``mode`` gives; ``source`` :data:`CONDITION_SOURCES`: ``conditions`` sampled on the
     exposed surface, or the given fingers of up to ``conditions`` grasps the seed search
     certifies at the pose, or of up to ``conditions`` of ``dataset_grasps`` (n, 5, 3) object frame,
-    drawn without replacement: :func:`dataset_grasps_of`), completions checked and feasible, the
-    share of conditions with at least one feasible completion, the best condition's r_suc, the
-    first failed test per infeasible completion, the moved object's overlap with the environment, and (with
+    drawn without replacement: :func:`dataset_grasps_of`, or the ``conditions`` exposed ones
+    ``score`` ranks highest of :data:`TOP_SCORED_POOL` times as many), completions checked and
+    feasible, the share of conditions with at least one feasible completion, the best
+    condition's r_suc, the first failed test per infeasible completion, the moved object's
+    overlap with the environment, and (with
     ``seed_search``, always with ``certified``) what :func:`grasps_exist` finds there;
     ``per_condition`` lists each condition's contacts (object frame, m), r_suc and its ``score``
     (``score``, a :class:`plan.score_function.ScoreFunction`, in context at the pose; None
@@ -237,6 +244,11 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
     if source == "certified":
         exist, grasps = grasps_exist(cell, params, conditions, CERTIFIED_MIN_ANGLE_DEG)
         P = certified_contacts(grasps, mode)
+    elif source == "top_scored":
+        if score is None:
+            raise PregraspError("conditions the score ranks highest need a score function", field="--conditions-from")
+        pool = exposed_contacts(pts, nrm, T, scene.boxes, int(conditions) * TOP_SCORED_POOL, reach, rng, mode)
+        P = pool[np.argsort(-condition_scores(scene, score, pool, T), kind="stable")[:int(conditions)]]
     elif source == "dataset":
         if dataset_grasps is None or len(dataset_grasps) == 0:
             raise PregraspError("no dataset grasps given for conditions from the dataset", field="--conditions-from")
@@ -318,6 +330,6 @@ def render_probe(scene, row: dict, path) -> Path:
     return save_with_colourbar(fig, ax, cmap, "r_suc", path)
 
 
-__all__ = ["CONDITION_SOURCES", "PROBE_MODES", "ProbePose", "certified_contacts", "condition_scores",
-           "dataset_grasps_of", "environment_overlap_m", "exposed_contacts", "exposed_pairs", "grasps_exist",
-           "probe_pose", "render_probe"]
+__all__ = ["CONDITION_SOURCES", "PROBE_MODES", "TOP_SCORED_POOL", "ProbePose", "certified_contacts",
+           "condition_scores", "dataset_grasps_of", "environment_overlap_m", "exposed_contacts", "exposed_pairs",
+           "grasps_exist", "probe_pose", "render_probe"]

@@ -219,3 +219,43 @@ def test_dataset_conditions_are_the_given_fingers_of_the_object_s_grasps_at_the_
     with pytest.raises(PregraspError, match="no dataset grasps"):
         probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=2, seed_search=False,
                    seed=0, source="dataset")
+
+
+def test_top_scored_conditions_are_the_pool_s_highest_by_the_score(foam_brick_grasps):
+    """``--conditions-from top_scored``: of many random exposed pairs, those the score ranks
+    highest (here a score that grows with the thumb's height: the picks sit at the brick's top)."""
+    import torch as th
+
+    from datagen.grasp_library import GraspLibrary
+    from datagen.stage import cell_seed as seed_of
+    from plan.planner import Models
+    from plan.pose_probe import probe_pose
+    from plan.scene import load_scene
+    from pregrasp.params import resolve_params
+
+    class ThumbHeight:
+        def cloud(self, pts, pose, bp, bh):
+            return np.zeros((4, 4))
+
+        def features(self, clouds):
+            return th.zeros(len(clouds), 2)
+
+        def scores(self, feat, conds, poses=None):
+            return np.asarray(conds)[:, 2]  # the thumb's z in the object frame
+
+    cell, batch = foam_brick_grasps
+    params = resolve_params("params.yaml", "smoke")
+    scene = load_scene("sanity_foam_brick", params)
+    scene = dataclasses.replace(scene, object_pose=cell.T, boxes=list(cell.ctx.boxes))
+    library = GraspLibrary(batch.contacts, batch.hand_q, np.repeat(cell.T[None], len(batch), 0))
+    models = Models(score=None, cvae={"both": _OneGrasp(batch.contacts[0])}, library=library, cloud_points=64)
+    seed = seed_of(0, "061_foam_brick__table__s1.000-1.000-1.000")
+    r = probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=1, seed_search=False,
+                   seed=seed, source="top_scored", score=ThumbHeight())
+    z = np.array([c["thumb_obj_m"][2] for c in r["per_condition"]])
+    top = cell.pts[:, 2].max()
+    assert r["conditions"] == 2 and (z > top - 0.01).all(), (z, top)  # random thumbs would spread over the brick
+    assert [c["score"] for c in r["per_condition"]] == sorted((c["score"] for c in r["per_condition"]), reverse=True)
+    with pytest.raises(PregraspError, match="need a score function"):
+        probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=1, seed_search=False,
+                   seed=seed, source="top_scored")
