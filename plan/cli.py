@@ -164,6 +164,10 @@ def _probe(args) -> int:
         from pregrasp.errors import PregraspError
 
         raise PregraspError(f"pose labels must differ (they name the pictures), got {labels}", field="--pose")
+    if args.dataset_context is not None and args.conditions_from != "dataset":
+        from pregrasp.errors import PregraspError
+
+        raise PregraspError("only with --conditions-from dataset", field="--dataset-context")
     params = resolve_params(args.params, args.profile)
     scene = load_scene(args.scenario, params)
     models = load_models(params, Path(args.models), Path(args.dataset))

@@ -49,6 +49,9 @@ at the scene's scale (:func:`dataset_grasps_of`: pairs the generator was fitted 
 exposed conditions the score function ranks highest among :data:`TOP_SCORED_POOL` times as
 many random ones: where the planner, which maximises the score, would go. Whether those
 complete says whether the score can be trusted as an objective at the pose."""
+SOURCE_TITLES = {"exposed": "", "certified": ", from certified grasps", "dataset": ", from dataset grasps",
+                 "top_scored": ", the score's top picks"}
+"""What a probe picture's title says of where its conditions came from."""
 TOP_SCORED_POOL = 100
 """``top_scored`` ranks this many random exposed conditions per condition it keeps."""
 MODE_ACTIVE = {"both": (True, True), "thumb": (True, False), "index": (False, True)}
@@ -323,7 +326,7 @@ def render_probe(scene, row: dict, path) -> Path:
         if len(pts) == 2:
             ax.plot(*np.array(pts).T, color=colour, linewidth=0.8)
     cube_limits(ax, np.concatenate([tri.reshape(-1, 3), tri0.reshape(-1, 3)]), 0.1)
-    src = "" if row.get("conditions_from", "exposed") == "exposed" else ", from certified grasps"
+    src = SOURCE_TITLES[row.get("conditions_from", "exposed")]
     ax.set_title(f"{scene.manifest.id} {row['label']} ({row['mode']}{src}): {row['feasible']} of "
                  f"{row['completions_checked']} completions feasible\n"
                  "contacts coloured by their r_suc; faint: the start pose", fontsize=9)

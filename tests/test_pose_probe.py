@@ -137,13 +137,14 @@ def test_probe_command_rejects_a_bad_pose_in_one_line_and_writes_nothing(tmp_pat
     import sys
 
     out = tmp_path / "probe"
-    for poses, says in ((["fwd:0,-0.1"], "translation"), (["a:0,0,0", "a:0,0,0.01"], "differ")):
-        args = [a for p in poses for a in ("--pose", p)]
+    for args, field, says in ((["--pose", "fwd:0,-0.1"], "--pose", "translation"),
+                              (["--pose", "a:0,0,0", "--pose", "a:0,0,0.01"], "--pose", "differ"),
+                              (["--dataset-context", "table"], "--dataset-context", "only with --conditions-from")):
         r = subprocess.run([sys.executable, "-m", "pregrasp.cli.main", "plan-probe", "--scenario", "spice_rack", *args,
                             "--out", str(out)], capture_output=True, text=True)
         assert r.returncode != 0
         lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
-        assert len(lines) == 1 and "--pose" in lines[0] and says in lines[0], r.stderr
+        assert len(lines) == 1 and field in lines[0] and says in lines[0], r.stderr
         assert not out.exists() and not list(tmp_path.iterdir())
 
 
@@ -216,6 +217,9 @@ def test_dataset_conditions_are_the_given_fingers_of_the_object_s_grasps_at_the_
     given = {tuple(np.round(c["thumb_obj_m"], 5)) for c in r["per_condition"]}
     assert given <= {tuple(np.round(t, 5)) for t in batch.contacts[:, 0]}  # thumbs of the dataset's grasps
     assert r["feasible"] >= 1, r["failures"]
+    from plan.pose_probe import render_probe
+
+    assert render_probe(scene, r, tmp_path / "d.png").read_bytes()[:4] == b"\x89PNG"  # titled by its source
     with pytest.raises(PregraspError, match="no dataset grasps"):
         probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=2, seed_search=False,
                    seed=0, source="dataset")
