@@ -243,7 +243,7 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
     pts, nrm = cell.pts, cell.nrm
     reach = float(models.reach[0, 1]) if models.reach is not None else FALLBACK_REACH_M
     rng = np.random.default_rng(seed)
-    exist = None
+    exist, s_in = None, None
     if source == "certified":
         exist, grasps = grasps_exist(cell, params, conditions, CERTIFIED_MIN_ANGLE_DEG)
         P = certified_contacts(grasps, mode)
@@ -251,7 +251,9 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
         if score is None:
             raise PregraspError("conditions the score ranks highest need a score function", field="--conditions-from")
         pool = exposed_contacts(pts, nrm, T, scene.boxes, int(conditions) * TOP_SCORED_POOL, reach, rng, mode)
-        P = pool[np.argsort(-condition_scores(scene, score, pool, T), kind="stable")[:int(conditions)]]
+        s_pool = condition_scores(scene, score, pool, T)
+        top = np.argsort(-s_pool, kind="stable")[:int(conditions)]
+        P, s_in = pool[top], s_pool[top]
     elif source == "dataset":
         if dataset_grasps is None or len(dataset_grasps) == 0:
             raise PregraspError("no dataset grasps given for conditions from the dataset", field="--conditions-from")
@@ -259,7 +261,8 @@ def probe_pose(scene, models, probe: ProbePose, params: dict, conditions: int, c
         P = certified_contacts(np.asarray(dataset_grasps, float)[np.sort(pick)], mode)
     else:
         P = exposed_contacts(pts, nrm, T, scene.boxes, conditions, reach, rng, mode)
-    s_in = condition_scores(scene, score, P, T)
+    if s_in is None:
+        s_in = condition_scores(scene, score, P, T)
     active = np.array(MODE_ACTIVE[mode])
     fails: Counter = Counter()
     rates = []

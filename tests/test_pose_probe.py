@@ -96,22 +96,30 @@ class _OneGrasp:
         return self.tips[None, None].expand(len(thumb), n, -1, -1)
 
 
-def test_probe_completes_a_certified_grasp_where_it_was_certified_and_not_sunk_into_the_table(foam_brick_grasps,
-                                                                                            tmp_path):
+def _brick_probe_setup(foam_brick_grasps):
+    """(cell, batch, params, scene, models, seed): the sanity foam brick put in its certified grasps'
+    own context, a generator that always proposes the first of them, the grasps as IK warm starts,
+    and the cell's seed (its surface samples)."""
     from datagen.grasp_library import GraspLibrary
-    from datagen.stage import cell_seed as seed_of
+    from datagen.stage import cell_seed
     from plan.planner import Models
-    from plan.pose_probe import probe_pose
     from plan.scene import load_scene
     from pregrasp.params import resolve_params
 
     cell, batch = foam_brick_grasps
-    cell_seed = seed_of(0, "061_foam_brick__table__s1.000-1.000-1.000")
     params = resolve_params("params.yaml", "smoke")
     scene = load_scene("sanity_foam_brick", params)
-    scene = dataclasses.replace(scene, object_pose=cell.T, boxes=list(cell.ctx.boxes))  # the grasp's own context
-    library = GraspLibrary(batch.contacts, batch.hand_q, np.repeat(cell.T[None], len(batch), 0))  # IK warm starts
+    scene = dataclasses.replace(scene, object_pose=cell.T, boxes=list(cell.ctx.boxes))
+    library = GraspLibrary(batch.contacts, batch.hand_q, np.repeat(cell.T[None], len(batch), 0))
     models = Models(score=None, cvae={"both": _OneGrasp(batch.contacts[0])}, library=library, cloud_points=64)
+    return cell, batch, params, scene, models, cell_seed(0, "061_foam_brick__table__s1.000-1.000-1.000")
+
+
+def test_probe_completes_a_certified_grasp_where_it_was_certified_and_not_sunk_into_the_table(foam_brick_grasps,
+                                                                                            tmp_path):
+    from plan.pose_probe import probe_pose
+
+    _, _, params, scene, models, cell_seed = _brick_probe_setup(foam_brick_grasps)
     # the grasps' own surface samples (the cell's seed): a contact of theirs near an edge of the brick
     # lands on the neighbouring face under another sample set
     there = probe_pose(scene, models, ProbePose.parse("start"), params, conditions=3, completions=2, seed=cell_seed)
@@ -152,31 +160,21 @@ def test_certified_conditions_are_the_given_fingers_of_grasps_the_seed_search_ce
     """``--conditions-from certified``: the conditions are the thumb and/or index of grasps certified
     at the pose (known to complete), so the generator that completes them with a certified grasp
     scores; every condition carries the score it was given (None without a score function)."""
-    from datagen.grasp_library import GraspLibrary
-    from datagen.stage import cell_seed as seed_of
-    from plan.planner import Models
     from plan.pose_probe import certified_contacts, probe_pose
-    from plan.scene import load_scene
-    from pregrasp.params import resolve_params
     from train.cvae import INVALID_TOKEN
 
     g = np.arange(30, dtype=float).reshape(2, 5, 3)
     c = certified_contacts(g, "index")
     assert (c[:, 0] == INVALID_TOKEN).all() and (c[:, 1] == g[:, 1]).all()
     assert (certified_contacts(g, "both") == g[:, :2]).all()
-    cell, batch = foam_brick_grasps
-    params = resolve_params("params.yaml", "smoke")
-    scene = load_scene("sanity_foam_brick", params)
-    scene = dataclasses.replace(scene, object_pose=cell.T, boxes=list(cell.ctx.boxes))
-    library = GraspLibrary(batch.contacts, batch.hand_q, np.repeat(cell.T[None], len(batch), 0))
-    models = Models(score=None, cvae={"both": _OneGrasp(batch.contacts[0])}, library=library, cloud_points=64)
-    r = probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=2,
-                   seed=seed_of(0, "061_foam_brick__table__s1.000-1.000-1.000"), source="certified")
+    _, _, params, scene, models, seed = _brick_probe_setup(foam_brick_grasps)
+    r = probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=2, seed=seed,
+                   source="certified")
     assert r["conditions_from"] == "certified" and 1 <= r["conditions"] == r["seed_search"]["found"] <= 2
     assert r["feasible"] >= 1, r["failures"]
     assert all(p["score"] is None for p in r["per_condition"])
     with pytest.raises(PregraspError, match="--conditions-from"):
-        probe_pose(scene, models, ProbePose.parse("start"), params, 1, 1, 0, source="dataset")
+        probe_pose(scene, models, ProbePose.parse("start"), params, 1, 1, 0, source="nowhere")
 
 
 def test_dataset_conditions_are_the_given_fingers_of_the_object_s_grasps_at_the_scene_s_scale(foam_brick_grasps,
@@ -186,12 +184,7 @@ def test_dataset_conditions_are_the_given_fingers_of_the_object_s_grasps_at_the_
     import types
 
     import datagen.dataset
-    from datagen.grasp_library import GraspLibrary
-    from datagen.stage import cell_seed as seed_of
-    from plan.planner import Models
-    from plan.pose_probe import dataset_grasps_of, probe_pose
-    from plan.scene import load_scene
-    from pregrasp.params import resolve_params
+    from plan.pose_probe import dataset_grasps_of, probe_pose, render_probe
 
     g = np.arange(4 * 15, dtype=float).reshape(4, 5, 3)
     fake = types.SimpleNamespace(object_id=np.array(["a", "a", "b", "a"]), context_id=np.array(["table", "wall"] * 2),
@@ -204,21 +197,13 @@ def test_dataset_conditions_are_the_given_fingers_of_the_object_s_grasps_at_the_
         dataset_grasps_of(tmp_path, "b", (0.5, 1, 1))
     assert str(tmp_path) in str(e.value)
 
-    cell, batch = foam_brick_grasps
-    params = resolve_params("params.yaml", "smoke")
-    scene = load_scene("sanity_foam_brick", params)
-    scene = dataclasses.replace(scene, object_pose=cell.T, boxes=list(cell.ctx.boxes))
-    library = GraspLibrary(batch.contacts, batch.hand_q, np.repeat(cell.T[None], len(batch), 0))
-    models = Models(score=None, cvae={"both": _OneGrasp(batch.contacts[0])}, library=library, cloud_points=64)
+    _, batch, params, scene, models, seed = _brick_probe_setup(foam_brick_grasps)
     r = probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=2, seed_search=False,
-                   seed=seed_of(0, "061_foam_brick__table__s1.000-1.000-1.000"), source="dataset",
-                   dataset_grasps=batch.contacts)
+                   seed=seed, source="dataset", dataset_grasps=batch.contacts)
     assert r["conditions_from"] == "dataset" and r["conditions"] == 2
     given = {tuple(np.round(c["thumb_obj_m"], 5)) for c in r["per_condition"]}
     assert given <= {tuple(np.round(t, 5)) for t in batch.contacts[:, 0]}  # thumbs of the dataset's grasps
     assert r["feasible"] >= 1, r["failures"]
-    from plan.pose_probe import render_probe
-
     assert render_probe(scene, r, tmp_path / "d.png").read_bytes()[:4] == b"\x89PNG"  # titled by its source
     with pytest.raises(PregraspError, match="no dataset grasps"):
         probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=2, seed_search=False,
@@ -230,12 +215,7 @@ def test_top_scored_conditions_are_the_pool_s_highest_by_the_score(foam_brick_gr
     highest (here a score that grows with the thumb's height: the picks sit at the brick's top)."""
     import torch as th
 
-    from datagen.grasp_library import GraspLibrary
-    from datagen.stage import cell_seed as seed_of
-    from plan.planner import Models
     from plan.pose_probe import probe_pose
-    from plan.scene import load_scene
-    from pregrasp.params import resolve_params
 
     class ThumbHeight:
         def cloud(self, pts, pose, bp, bh):
@@ -247,13 +227,7 @@ def test_top_scored_conditions_are_the_pool_s_highest_by_the_score(foam_brick_gr
         def scores(self, feat, conds, poses=None):
             return np.asarray(conds)[:, 2]  # the thumb's z in the object frame
 
-    cell, batch = foam_brick_grasps
-    params = resolve_params("params.yaml", "smoke")
-    scene = load_scene("sanity_foam_brick", params)
-    scene = dataclasses.replace(scene, object_pose=cell.T, boxes=list(cell.ctx.boxes))
-    library = GraspLibrary(batch.contacts, batch.hand_q, np.repeat(cell.T[None], len(batch), 0))
-    models = Models(score=None, cvae={"both": _OneGrasp(batch.contacts[0])}, library=library, cloud_points=64)
-    seed = seed_of(0, "061_foam_brick__table__s1.000-1.000-1.000")
+    cell, _, params, scene, models, seed = _brick_probe_setup(foam_brick_grasps)
     r = probe_pose(scene, models, ProbePose.parse("start"), params, conditions=2, completions=1, seed_search=False,
                    seed=seed, source="top_scored", score=ThumbHeight())
     z = np.array([c["thumb_obj_m"][2] for c in r["per_condition"]])
