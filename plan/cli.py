@@ -208,6 +208,20 @@ def _probe(args) -> int:
     return 0
 
 
+def _state_labels(args) -> int:
+    from plan.state_labels import StateLabelConfig, run_state_labels
+    from pregrasp.params import resolve_params
+
+    params = apply_executor_options(resolve_params(args.params, args.profile), args)
+    cfg = StateLabelConfig(per_mode=int(args.per_mode), completions=int(args.completions), seed=int(args.seed))
+    m = run_state_labels(args.runs, Path(args.out), params, Path(args.models), Path(args.dataset), cfg)
+    t = m["totals"]
+    print(f"plan-labels: {t['labels']} labels at {t['cells']} states of {len(m['runs'])} runs (mean label "
+          f"{t['mean_label']:.3f}, {t['positive']} above 0) -> {args.out}/labels.json; fit a score on them with "
+          f"`pregrasp train score --labels LABELS {args.out} ...`")
+    return 0
+
+
 def _triangles(args) -> int:
     import json
 
@@ -231,7 +245,7 @@ def _triangles(args) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Adds ``plan``, ``plan-stage``, ``plan-triangles``, ``plan-prior`` and ``plan-probe``."""
+    """Adds ``plan``, ``plan-stage``, ``plan-triangles``, ``plan-prior``, ``plan-probe`` and ``plan-labels``."""
     q = sub.add_parser("plan-stage", help="the DVC 'plan' stage: every scenario x seed of the profile (resumes)")
     q.add_argument("--out", required=True)
     q.add_argument("--params", default="params.yaml")
@@ -308,6 +322,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--models", default="data/train", help="folder with cvae/, score/ and the label sets")
     b.add_argument("--dataset", default="data/datagen")
     b.set_defaults(func=_probe)
+    sl = sub.add_parser("plan-labels", help="score labels at the states plan runs reached (the planner's own "
+                                            "search: where the score over-estimates), for `train score --labels`")
+    sl.add_argument("--runs", nargs="+", required=True,
+                    help="plan run folders or folders of them (an `eval run` experiment's); label training scenes "
+                         "only, or the scores learn the scenes a table reports")
+    sl.add_argument("--out", required=True, help="a label folder (shards/, labels.json); resumes")
+    sl.add_argument("--per-mode", type=int, default=2,
+                    help="per state and mode, the exposed conditions the score ranks highest, beside the path's own")
+    sl.add_argument("--completions", type=int, default=20, help="generator samples per condition (P)")
+    sl.add_argument("--seed", type=int, default=0)
+    sl.add_argument("--params", default="params.yaml")
+    sl.add_argument("--profile", default=None)
+    sl.add_argument("--models", default="data/train", help="folder with cvae/, score/ and the label sets")
+    sl.add_argument("--dataset", default="data/datagen")
+    add_executor_options(sl)
+    sl.set_defaults(func=_state_labels)
 
 
 __all__ = ["register"]

@@ -8,6 +8,14 @@ trajectory.npz (T steps of the chosen path's recorded rollout, world frame, metr
 object frame, ``feasible`` (P,), ``hand_q`` (nq,) of the first feasible completion (NaN if none),
 ``controls_*`` the stored controls (modes, barycentric, knots) that replay the trajectory.
 
+states.npz (S states: the start of each stage and the final state of every path tried that was
+simulated, :func:`path_states`): ``path`` (S,) index into ``metrics.json``'s paths, ``stage``
+(S,) the stage whose start it is (N: the final state), ``object_pose`` (S, 4, 4) world,
+``contacts`` (S, 2, 3) thumb and index object frame (invalid token where detached): the states
+the planner's own search reached, which ``pregrasp plan-labels`` labels (plan/state_labels.py);
+``scenario`` () and ``object_scale`` (3,) (``plan.object_scale``, the factors on the scenario's
+own scale) say which scene to rebuild for that.
+
 motion.npz (when motion synthesis ran, :mod:`plan.motion`; F animation frames): ``hand_frames``
 (F,) physics step of each frame (index into trajectory.npz's per-step arrays), ``hand_q`` (F, nq)
 in the hand URDF's joint order, ``tolerance_level`` (F,) accepted rung of the loosening ladder
@@ -49,6 +57,24 @@ def object_motion(rollout) -> dict:
     cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
     return {"object_moved_m": round(float(np.linalg.norm(T1[:3, 3] - T0[:3, 3])), 5),
             "object_turned_deg": round(float(np.degrees(np.arccos(cos))), 2)}
+
+
+def path_states(outcomes) -> dict:
+    """The object poses and finger contacts at the start of every stage and at the end of each
+    simulated path (see the module docstring, states.npz); empty arrays when none was simulated."""
+    path, stage, poses, contacts = [], [], [], []
+    for i, o in enumerate(outcomes):
+        r = o.rollout
+        if r is None or not hasattr(r, "stage_poses"):  # exploded, or a baseline's static contacts
+            continue
+        n = len(r.stage_poses)
+        path += [i] * (n + 1)
+        stage += list(range(n + 1))
+        poses += [*np.asarray(r.stage_poses, float), np.asarray(r.final_pose, float)]
+        contacts += [*np.asarray(r.stage_contacts, float), np.asarray(r.final_contacts, float)]
+    return {"path": np.asarray(path, np.int64), "stage": np.asarray(stage, np.int64),
+            "object_pose": np.asarray(poses, float).reshape(-1, 4, 4),
+            "contacts": np.asarray(contacts, float).reshape(-1, 2, 3)}
 
 
 def metrics_of(result, params: dict) -> dict:
@@ -99,6 +125,11 @@ def write_run(out: Path, result, params: dict) -> dict:
         buf = io.BytesIO()
         np.savez(buf, **arrays)
         write_bytes(out / "trajectory.npz", buf.getvalue())
+    buf = io.BytesIO()
+    scale = params["plan"].get("object_scale") if "plan" in params else None
+    np.savez(buf, **path_states(result.outcomes), scenario=np.asarray(result.scenario),
+             object_scale=np.asarray(scale if scale is not None else (1.0, 1.0, 1.0), float))
+    write_bytes(out / "states.npz", buf.getvalue())
     if result.motion is not None:
         buf = io.BytesIO()
         np.savez(buf, **result.motion.arrays())
