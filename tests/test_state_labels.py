@@ -148,3 +148,13 @@ def test_the_planner_s_states_are_labelled_by_its_own_check_and_a_score_fits_on_
     s = run_train_score(p, [root / "labels", tmp_path / "state_labels"], root / "pretrain", tmp_path / "score",
                         progress=False)
     assert s["labels"]["train"] + s["labels"]["val"] == first["totals"]["labels"] + m["totals"]["labels"]
+
+
+def test_the_command_refuses_a_folder_of_no_runs_in_one_line(tmp_path, capsys):
+    from pregrasp.cli.main import main
+
+    rc = main(["plan-labels", "--runs", str(tmp_path / "nowhere"), "--out", str(tmp_path / "out"),
+               "--profile", "smoke"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "no plan runs" in err and str(tmp_path / "nowhere") in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()

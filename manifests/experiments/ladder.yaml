@@ -9,3 +9,5 @@ note: >-
   planner that fails here fails at the pregrasp itself, not at generalising to a new object.
 cells:
   - {name: ladder_cracker_box_edge, scenario: ladder_cracker_box_edge}
+  - {name: ladder_slab_edge, scenario: ladder_slab_edge}
+  - {name: ladder_box_wide_edge, scenario: ladder_box_wide_edge}

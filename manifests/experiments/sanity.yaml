@@ -9,3 +9,4 @@ note: >-
 cells:
   - {name: sanity_cracker_box, scenario: sanity_cracker_box}
   - {name: sanity_foam_brick, scenario: sanity_foam_brick}
+  - {name: sanity_sugar_box, scenario: sanity_sugar_box}
