@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.installed-stamp
 help:
 	@echo "make demo       small end-to-end pipeline run (smoke profile)"
 	@echo "make paper-models  the paper profile's dataset and the models the planner uses (about 2 h 10 min on 2 cores)"
-	@echo "make states-round  after paper-models: label the states the planner reaches on training scenes, refit the score (about 35 min)"
+	@echo "make states-round  after paper-models: a hard-negative and an on-policy label round, the score refitted (about 50 min)"
 	@echo "make tables     the paper's experiments (Tables 1-3, IK order, baseline) with the paper profile"
 	@echo "make retrain    after adding manifests/objects/<id>.yaml: new shards and labels, retrained models"
 	@echo "make test       the test suite (default markers: not slow)"
@@ -69,14 +69,18 @@ paper-models: assets
 	test -f $(PAPER_OUT)/done/score || { $(BIN)/pregrasp train score --profile $(MODELS_PROFILE) --labels $(PAPER_OUT)/models/labels \
 		--pretrain $(PAPER_OUT)/models/pretrain --for-mining --out $(PAPER_OUT)/models/score && touch $(PAPER_OUT)/done/score; }
 
-# An on-policy label round on that chain (plan/state_labels.py): plan the training-object scenes
-# (experiments sanity and ladder) at seeds no table uses, label the states their runs reach
-# (each stage start and path end) with the planner's own completion check, and fit the planner's
-# score variant on the first labels and these into $(PAPER_OUT)/models_states (the generators,
-# pretraining and labels linked from models/). Resumable: finished plan runs and labelled states
-# are kept. Then: make tables MODELS=$(PAPER_OUT)/models_states DATASET=$(PAPER_OUT)/dataset
+# Two more label rounds on that chain, and the score fitted on all three label sets into
+# $(PAPER_OUT)/models_states (the generators, pretraining and labels linked from models/): a
+# hard-negative round at the datagen cells (train/label_mining.py: where the first score is most
+# confident), and an on-policy round (plan/state_labels.py): the training-object scenes
+# (experiments sanity and ladder) planned with the first score at seeds no table uses, and the
+# states their runs reach (each stage start and path end) labelled with the planner's own
+# completion check. About 50 min on 2 cores; resumable (label cells, plan runs and states are
+# kept). Then: make tables MODELS=$(PAPER_OUT)/models_states DATASET=$(PAPER_OUT)/dataset
 STATE_SEEDS ?= 10,11,12
 states-round: assets
+	$(BIN)/pregrasp train labels --profile paper --dataset $(PAPER_OUT)/dataset --cvae $(PAPER_OUT)/models/cvae \
+		--score $(PAPER_OUT)/models/score --out $(PAPER_OUT)/models/labels_mined
 	for e in sanity ladder; do \
 	  $(BIN)/pregrasp eval run --experiment $$e --profile paper --models $(PAPER_OUT)/models --dataset $(PAPER_OUT)/dataset \
 	    --seeds $(STATE_SEEDS) --out $(PAPER_OUT)/state_runs || exit 1; \
@@ -84,8 +88,9 @@ states-round: assets
 	$(BIN)/pregrasp plan-labels --profile paper --runs $(PAPER_OUT)/state_runs/sanity $(PAPER_OUT)/state_runs/ladder \
 		--models $(PAPER_OUT)/models --dataset $(PAPER_OUT)/dataset --out $(PAPER_OUT)/models/labels_states
 	@mkdir -p $(PAPER_OUT)/models_states
-	for d in cvae pretrain labels labels_states; do ln -sfn ../models/$$d $(PAPER_OUT)/models_states/$$d; done
-	$(BIN)/pregrasp train score --profile paper --labels $(PAPER_OUT)/models_states/labels $(PAPER_OUT)/models_states/labels_states \
+	for d in cvae pretrain labels labels_mined labels_states; do ln -sfn ../models/$$d $(PAPER_OUT)/models_states/$$d; done
+	$(BIN)/pregrasp train score --profile paper --labels $(PAPER_OUT)/models_states/labels \
+		$(PAPER_OUT)/models_states/labels_mined $(PAPER_OUT)/models_states/labels_states \
 		--pretrain $(PAPER_OUT)/models_states/pretrain --for-mining --out $(PAPER_OUT)/models_states/score
 
 # The paper profile's experiments (params.yaml eval.experiments: main, scale, ablation, ik_order,
