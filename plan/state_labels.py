@@ -157,11 +157,12 @@ def state_conditions(scene, sf, cell, pose: np.ndarray, own: np.ndarray, per_mod
     if on.any():
         conds.append(np.where(on[:, None], own, INVALID_TOKEN))
         modes.append(MODES.index("both" if on.all() else ("thumb" if on[0] else "index")))
-    for m in MODES:
-        pool = exposed_contacts(cell.pts, cell.nrm, pose, scene.boxes, per_mode * TOP_SCORED_POOL, reach_m, rng, m)
-        if len(pool) == 0:
-            continue
-        top = spaced_top(condition_scores(scene, sf, pool, pose), pool, per_mode)
+    pools = [exposed_contacts(cell.pts, cell.nrm, pose, scene.boxes, per_mode * TOP_SCORED_POOL, reach_m, rng, m)
+             for m in MODES]
+    scores = np.split(condition_scores(scene, sf, np.concatenate(pools), pose),  # one encoding of the cloud
+                      np.cumsum([len(pool) for pool in pools])[:-1])
+    for m, pool, s in zip(MODES, pools, scores):
+        top = spaced_top(s, pool, per_mode)
         conds += list(pool[top])
         modes += [MODES.index(m)] * len(top)
     is_own = np.zeros(len(conds), bool)
@@ -171,7 +172,7 @@ def state_conditions(scene, sf, cell, pose: np.ndarray, own: np.ndarray, per_mod
 
 @dataclass(frozen=True)
 class _Job:
-    folder: str
+    run: RunStates
     keys: tuple[str, ...]  # the states of this run still to label (the rest are current)
     params: dict
     models: str
@@ -185,15 +186,14 @@ def _label_run(job: _Job) -> list[dict]:
     """Worker: label the states ``job.keys`` of one run and write their shards; their records."""
     from datagen.stage import cell_seed
     from plan.planner import complete_at, scene_cell, scene_score
-    from plan.pose_probe import FALLBACK_REACH_M
+    from plan.pose_probe import FALLBACK_REACH_M, MODE_ACTIVE
     from plan.scene import load_scene
     from plan.stage import _models
     from pregrasp.geometry.environment_distance import box_arrays
-    from train.cvae import INVALID_TOKEN, MODES
+    from train.cvae import MODES
     from train.score_labels import SHARDS
 
-    run = read_states(job.folder)
-    params = job.params
+    run, params = job.run, job.params
     models = _models(params, Path(job.models), Path(job.dataset))
     scene = load_scene(run.scenario, params, scale=None if np.allclose(run.object_scale, 1.0) else run.object_scale)
     sf = scene_score(scene, models, params, run.seed)
@@ -213,7 +213,7 @@ def _label_run(job: _Job) -> list[dict]:
                                         np.random.default_rng(seed))
         labels = np.zeros(len(conds))
         for k, c in enumerate(conds):
-            active = np.abs(c).max(axis=1) < INVALID_TOKEN / 2
+            active = np.array(MODE_ACTIVE[MODES[modes[k]]])
             _, _, feas, _, _ = complete_at(scene, models, c, active, T, P, seed + k, params, restarts, cell)
             labels[k] = feas.mean()
         arrays = {"mode": modes, "thumb": conds[:, 0], "index": conds[:, 1], "label": labels,
@@ -281,7 +281,7 @@ def run_state_labels(roots, out, params: dict, models_dir, dataset_dir, cfg: Sta
         have.update({k: rec for k in ks if (rec := _current(out, k, phash)) is not None})
         todo = tuple(k for k in ks if k not in have)
         if todo:
-            jobs.append(_Job(str(r.folder), todo, params, str(models_dir), str(dataset_dir), str(out), phash, cfg))
+            jobs.append(_Job(r, todo, params, str(models_dir), str(dataset_dir), str(out), phash, cfg))
     if len(set(keys)) != len(keys):
         raise StageError("two runs hold the same states (the same folder given twice?)", path=Path(roots[0]))
     if jobs:
@@ -289,7 +289,7 @@ def run_state_labels(roots, out, params: dict, models_dir, dataset_dir, cfg: Sta
     failed = {}
     for j, res in zip(jobs, make_executor(params.get("executor")).map(_label_run, jobs, desc="state labels")):
         if isinstance(res, Failure):
-            failed[j.folder] = res.error
+            failed[str(j.run.folder)] = res.error
         else:
             have.update({rec["cell_key"]: rec for rec in res})
     if failed:
