@@ -209,14 +209,28 @@ def _probe(args) -> int:
 
 
 def _state_labels(args) -> int:
-    from plan.state_labels import StateLabelConfig, run_state_labels
+    from plan.state_labels import StateLabelConfig, label_poses_of, run_state_labels
     from pregrasp.params import resolve_params
 
     params = apply_executor_options(resolve_params(args.params, args.profile), args)
-    cfg = StateLabelConfig(per_mode=int(args.per_mode), completions=int(args.completions), seed=int(args.seed))
-    m = run_state_labels(args.runs, Path(args.out), params, Path(args.models), Path(args.dataset), cfg)
+    from plan.pose_probe import ProbePose
+    from pregrasp.errors import PregraspError
+
+    if bool(args.scenario) != bool(args.pose):
+        raise PregraspError("scenario poses need both --scenario and --pose",
+                            field="--pose" if args.scenario else "--scenario")
+    poses = {sc: [ProbePose.parse(t) for t in args.pose] for sc in args.scenario or ()}
+    for ref in args.poses_from or ():
+        from pregrasp.manifest.label_poses_manifest import load_label_poses
+
+        for sc, ps in label_poses_of(load_label_poses(ref)[1]).items():
+            poses[sc] = poses.get(sc, []) + ps
+    cfg = StateLabelConfig(per_mode=int(args.per_mode), completions=int(args.completions), seed=int(args.seed),
+                           certified=int(args.certified))
+    m = run_state_labels(args.runs or [], Path(args.out), params, Path(args.models), Path(args.dataset), cfg,
+                         poses=poses)
     t = m["totals"]
-    print(f"plan-labels: {t['labels']} labels at {t['cells']} states of {len(m['runs'])} runs (mean label "
+    print(f"plan-labels: {t['labels']} labels at {t['cells']} states of {len(m['runs'])} runs and scenes (mean label "
           f"{t['mean_label']:.3f}, {t['positive']} above 0) -> {args.out}/labels.json; fit a score on them with "
           f"`pregrasp train score --labels LABELS {args.out} ...`")
     return 0
@@ -324,9 +338,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.set_defaults(func=_probe)
     sl = sub.add_parser("plan-labels", help="score labels at the states plan runs reached (the planner's own "
                                             "search: where the score over-estimates), for `train score --labels`")
-    sl.add_argument("--runs", nargs="+", required=True,
+    sl.add_argument("--runs", nargs="+", default=None,
                     help="plan run folders or folders of them (an `eval run` experiment's); label training scenes "
                          "only, or the scores learn the scenes a table reports")
+    sl.add_argument("--scenario", action="append", default=None,
+                    help="a scene (name or path) to label at the --pose poses, no finger on (repeat for several)")
+    sl.add_argument("--pose", action="append", default=None,
+                    help="LABEL[:dx,dy,dz[:rx,ry,rz[:px,py,pz]]] as plan-probe's: the start pose moved (m, world) "
+                         "and turned (deg) where the object rests; each --scenario at each (repeat for several)")
+    sl.add_argument("--poses-from", action="append", default=None,
+                    help="a label-pose manifest (a name in manifests/label_poses or a path): its scenes at its poses")
+    sl.add_argument("--certified", type=int, default=0,
+                    help="per state, the thumb-index pair and each finger of up to this many grasps the datagen "
+                         "seed search certifies there (positives the score's own picks miss); default none")
     sl.add_argument("--out", required=True, help="a label folder (shards/, labels.json); resumes")
     sl.add_argument("--per-mode", type=int, default=2,
                     help="per state and mode, the exposed conditions the score ranks highest, beside the path's own")

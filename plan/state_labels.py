@@ -42,6 +42,8 @@ from pregrasp.io.content_hash import file_sha256, params_hash
 STATES_FILE = "states.npz"
 MIN_SPACING_M = 0.01
 """Top-scored conditions of one mode at one state differ by at least this much (thumb or index), m."""
+STATES_PER_JOB = 8
+"""States one worker call labels (each state draws its own seed: the split does not change a label)."""
 STATE_KEYS = ("path", "stage", "object_pose", "contacts", "scenario", "object_scale")
 
 
@@ -55,6 +57,18 @@ class StateLabelConfig:
     """Generator samples per condition (P of the paper)."""
     seed: int = 0
     """Root seed; each state draws its own from it and its key."""
+    certified: int = 0
+    """Per state, the thumb-index pair and each finger alone of up to this many grasps the
+    datagen seed search certifies there (:func:`plan.pose_probe.grasps_exist`): the positives
+    the score's own picks miss where it ranks the state's good contacts low. 0: none."""
+
+    def hashed(self) -> dict:
+        """The options a shard's hash holds: ``certified`` only when set, so the shards labelled
+        before the option existed stay current."""
+        d = dict(vars(self))
+        if not d["certified"]:
+            del d["certified"]
+        return d
 
 
 @dataclass(frozen=True)
@@ -69,7 +83,48 @@ class RunStates:
     object_pose: np.ndarray  # (S, 4, 4) world
     contacts: np.ndarray  # (S, 2, 3) object frame, invalid token where detached
     seed: int  # the run's
-    sha256: str  # of states.npz
+    sha256: str  # of states.npz (of the scene manifest for pose states)
+    labels: tuple[str, ...] = ()  # pose states (:func:`pose_states`): each state's label; () for a run
+
+
+def pose_states(scenario: str, poses, params: dict) -> RunStates:
+    """States of ``scenario``'s object at hand-made poses (:class:`plan.pose_probe.ProbePose`,
+    each the start pose turned and moved), no finger on it: where a push the planner should find
+    takes the object (a box slid over a table edge), to label beside the states runs reach. The
+    poses are taken as given, not settled in the simulation: give poses where the object rests.
+    A pose that puts the object more than :data:`POSE_MAX_OVERLAP_M` into the environment, or two
+    poses of one label, is a StageError naming the pose."""
+    from plan.pose_probe import environment_overlap_m
+    from plan.scene import load_scene
+    from train.cvae import INVALID_TOKEN
+
+    scene = load_scene(scenario, params)
+    labels = [p.label for p in poses]
+    if len(set(labels)) != len(labels):
+        raise StageError(f"two poses of {scenario} share a label", field="--pose")
+    T = np.stack([p.pose(scene.object_pose) for p in poses])
+    for p, t in zip(poses, T):
+        if (d := environment_overlap_m(scene, t)) > POSE_MAX_OVERLAP_M:
+            raise StageError(f"pose {p.label!r} puts the object {d * 1000:.1f} mm into the environment",
+                             path=scene.path, field="--pose")
+    S = len(poses)
+    return RunStates(scene.path, scene.manifest.id, tuple(float(v) for v in scene.obj.scale),
+                     np.full(S, -1), np.full(S, -1), T, np.full((S, 2, 3), INVALID_TOKEN), 0, file_sha256(scene.path),
+                     tuple(labels))
+
+
+def label_poses_of(manifest) -> dict:
+    """{scenario: [:class:`plan.pose_probe.ProbePose`, ...]} of a
+    :class:`pregrasp.manifest.label_poses_manifest.LabelPosesManifest`: every scene at every pose."""
+    from plan.pose_probe import ProbePose
+
+    poses = [ProbePose(p.label, tuple(p.move_m), tuple(p.turn_deg), None if p.pivot_m is None else tuple(p.pivot_m))
+             for p in manifest.poses]
+    return {sc: list(poses) for sc in manifest.scenarios}
+
+
+POSE_MAX_OVERLAP_M = 0.002
+"""A given pose may sit at most this deep in the environment (m): resting contact, not inside."""
 
 
 def read_states(folder) -> RunStates:
@@ -126,7 +181,12 @@ def find_runs(roots) -> list[Path]:
 
 def state_key(run: RunStates, i: int) -> str:
     """The shard name of state ``i``: scenario, run seed, the first digits of the states file's
-    hash (two runs of one scene and seed, in different experiments, stay apart), path, stage."""
+    hash (two runs of one scene and seed, in different experiments, stay apart), path, stage; for
+    pose states the scenario, the pose's label and the first digits of a hash of the manifest and
+    the pose (one pose added to a scene's list keeps the others' shards)."""
+    if run.labels:
+        h = params_hash({"manifest": run.sha256, "pose": np.round(run.object_pose[i], 9).tolist()}, length=8)
+        return f"{run.scenario}__pose-{run.labels[i]}__{h}"
     return f"{run.scenario}__seed{run.seed}__{run.sha256[:8]}__p{int(run.path[i]):02d}__s{int(run.stage[i])}"
 
 
@@ -170,6 +230,20 @@ def state_conditions(scene, sf, cell, pose: np.ndarray, own: np.ndarray, per_mod
     return np.asarray(conds, float).reshape(-1, 2, 3), np.asarray(modes, np.int64), is_own
 
 
+def certified_conditions(cell, params: dict, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(conditions (k, 2, 3) object frame, their mode index into :data:`train.cvae.MODES` (k,)):
+    per grasp the datagen seed search certifies in ``cell`` (up to ``n``, palm approaches
+    :data:`plan.pose_probe.CERTIFIED_MIN_ANGLE_DEG` apart) its thumb-index pair, its thumb alone
+    and its index alone; none where the search finds no grasp."""
+    from plan.pose_probe import CERTIFIED_MIN_ANGLE_DEG, certified_contacts, grasps_exist
+    from train.cvae import MODES
+
+    _, grasps = grasps_exist(cell, params, int(n), CERTIFIED_MIN_ANGLE_DEG)
+    conds = [certified_contacts(grasps, m) for m in MODES]
+    modes = [np.full(len(grasps), MODES.index(m), np.int64) for m in MODES]
+    return np.concatenate(conds).reshape(-1, 2, 3), np.concatenate(modes)
+
+
 @dataclass(frozen=True)
 class _Job:
     run: RunStates
@@ -195,7 +269,8 @@ def _label_run(job: _Job) -> list[dict]:
 
     run, params = job.run, job.params
     models = _models(params, Path(job.models), Path(job.dataset))
-    scene = load_scene(run.scenario, params, scale=None if np.allclose(run.object_scale, 1.0) else run.object_scale)
+    scene = load_scene(run.folder if run.labels else run.scenario, params,  # pose states: the manifest's path
+                       scale=None if np.allclose(run.object_scale, 1.0) else run.object_scale)
     sf = scene_score(scene, models, params, run.seed)
     reach = float(models.reach[0, 1]) if models.reach is not None else FALLBACK_REACH_M
     box_poses, box_half = box_arrays(scene.boxes)
@@ -211,13 +286,19 @@ def _label_run(job: _Job) -> list[dict]:
         cell = scene_cell(scene, T, seed, params)
         conds, modes, own = state_conditions(scene, sf, cell, T, run.contacts[i], job.cfg.per_mode, reach,
                                         np.random.default_rng(seed))
+        cert = np.zeros(len(conds), bool)
+        if job.cfg.certified:
+            extra, extra_modes = certified_conditions(cell, params, job.cfg.certified)
+            conds, modes = np.concatenate([conds, extra]), np.concatenate([modes, extra_modes])
+            cert = np.concatenate([cert, np.ones(len(extra), bool)])
+            own = np.concatenate([own, np.zeros(len(extra), bool)])
         labels = np.zeros(len(conds))
         for k, c in enumerate(conds):
             active = np.array(MODE_ACTIVE[MODES[modes[k]]])
             _, _, feas, _, _ = complete_at(scene, models, c, active, T, P, seed + k, params, restarts, cell)
             labels[k] = feas.mean()
         arrays = {"mode": modes, "thumb": conds[:, 0], "index": conds[:, 1], "label": labels,
-                  "from_dataset": np.zeros(len(conds), bool), "own_contacts": own, "object_pose": T,
+                  "from_dataset": np.zeros(len(conds), bool), "own_contacts": own, "certified": cert, "object_pose": T,
                   "env_box_poses": box_poses, "env_box_half_extents": box_half,
                   "scale": np.asarray(scene.obj.scale, float)}
         npz = Path(job.out) / SHARDS / f"{key}.npz"
@@ -227,6 +308,7 @@ def _label_run(job: _Job) -> list[dict]:
         rec = {"cell_key": key, "object_id": scene.obj.object_id, "context_id": f"run:{run.scenario}",
                "scale": [float(v) for v in scene.obj.scale], "seed": seed, "params_hash": job.phash,
                "run": str(run.folder), "path": int(run.path[i]), "stage": int(run.stage[i]),
+               "pose": run.labels[i] if run.labels else None, "certified": int(cert.sum()),
                "modes": [MODES[m] for m in modes], "n_labels": int(len(conds)),
                "mean_label": round(float(labels.mean()), 6) if len(conds) else 0.0, "npz_sha256": file_sha256(npz),
                "wall_s": round(time.perf_counter() - t0, 3)}
@@ -258,19 +340,24 @@ def state_labels_hash(params: dict, models_dir, cfg: StateLabelConfig, states_sh
 
     dg = params.get("datagen", {})
     return params_hash({"plan": plan_hash(params, Path(models_dir)), "mu": dg.get("mu"), "f_min_N": dg.get("f_min_N"),
-                        "cfg": vars(cfg), "states": states_sha})
+                        "cfg": cfg.hashed(), "states": states_sha})
 
 
-def run_state_labels(roots, out, params: dict, models_dir, dataset_dir, cfg: StateLabelConfig) -> dict:
-    """Label every state of the plan runs under ``roots`` that has no current shard; write
-    ``OUT/labels.json`` (the cells of :mod:`train.score_labels`'s manifest); returns it. Every
-    run is read (and a bad one refused) before any work."""
+def run_state_labels(roots, out, params: dict, models_dir, dataset_dir, cfg: StateLabelConfig,
+                     poses: dict | None = None) -> dict:
+    """Label every state of the plan runs under ``roots`` and of ``poses`` ({scenario: [ProbePose,
+    ...]}, :func:`pose_states`) that has no current shard; write ``OUT/labels.json`` (the cells
+    of :mod:`train.score_labels`'s manifest); returns it. Every run and pose is read (and a bad
+    one refused) before any work."""
     from train.score_labels import MANIFEST, SHARDS
 
     t0 = time.perf_counter()
-    runs = [read_states(f) for f in find_runs(roots)]
+    if not roots and not poses:
+        raise StageError("nothing to label: give plan runs or scenario poses", field="--runs")
+    runs = [read_states(f) for f in find_runs(roots)] if roots else []
+    runs += [pose_states(sc, ps, params) for sc, ps in (poses or {}).items()]
     if not any(len(r.path) for r in runs):
-        raise StageError("the plan runs hold no simulated states", path=Path(roots[0]))
+        raise StageError("the plan runs hold no simulated states", path=Path(roots[0]) if roots else None)
     out = Path(out)
     (out / SHARDS).mkdir(parents=True, exist_ok=True)
     keys, have, jobs = [], {}, []
@@ -280,10 +367,12 @@ def run_state_labels(roots, out, params: dict, models_dir, dataset_dir, cfg: Sta
         keys += ks
         have.update({k: rec for k in ks if (rec := _current(out, k, phash)) is not None})
         todo = tuple(k for k in ks if k not in have)
-        if todo:
-            jobs.append(_Job(r, todo, params, str(models_dir), str(dataset_dir), str(out), phash, cfg))
+        for c in range(0, len(todo), STATES_PER_JOB):  # a scene's poses are many states of one "run"
+            jobs.append(_Job(r, todo[c:c + STATES_PER_JOB], params, str(models_dir), str(dataset_dir), str(out),
+                             phash, cfg))
     if len(set(keys)) != len(keys):
-        raise StageError("two runs hold the same states (the same folder given twice?)", path=Path(roots[0]))
+        raise StageError("two runs hold the same states (the same folder given twice?)",
+                         path=Path(roots[0]) if roots else None)
     if jobs:
         (out / MANIFEST).unlink(missing_ok=True)
     failed = {}

@@ -116,3 +116,26 @@ def test_cli_unknown_object_is_one_line_nonzero():
     r = _cli("assets", "process", "999_teapot")
     assert r.returncode == PregraspError.exit_code
     assert "unknown object '999_teapot'" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_label_pose_manifests_load_and_bad_ones_name_the_file_and_field(tmp_path):
+    from pregrasp.errors import ManifestError, UnknownNameError
+    from pregrasp.manifest.label_poses_manifest import label_poses_dir, load_label_poses
+    from pregrasp.manifest.named_file import yaml_names
+
+    for name in yaml_names(label_poses_dir()):  # every shipped one is valid
+        path, m = load_label_poses(name)
+        assert m.id == path.stem and len({p.label for p in m.poses}) == len(m.poses)
+    (tmp_path / "twice.yaml").write_text("id: twice\nscenarios: [sanity_foam_brick]\n"
+                                         "poses: [{label: a}, {label: a, move_m: [0.01, 0, 0]}]\n")
+    with pytest.raises(ManifestError, match=r"twice\.yaml.*poses"):
+        load_label_poses(tmp_path / "twice.yaml")
+    (tmp_path / "unit.yaml").write_text("id: unit\nscenarios: [sanity_foam_brick]\n"
+                                        "poses: [{label: a, move_m: [0.01, 0]}]\n")
+    with pytest.raises(ManifestError, match=r"unit\.yaml.*poses\.0\.move_m"):
+        load_label_poses(tmp_path / "unit.yaml")
+    (tmp_path / "nowhere.yaml").write_text("id: nowhere\nscenarios: [no_such_scene]\nposes: [{label: a}]\n")
+    with pytest.raises(UnknownNameError, match=r"scenarios\.0.*no_such_scene"):
+        load_label_poses(tmp_path / "nowhere.yaml")
+    with pytest.raises(UnknownNameError, match="ladder_slides"):  # an unknown name lists the valid ones
+        load_label_poses("no_such_poses")

@@ -158,3 +158,46 @@ def test_the_command_refuses_a_folder_of_no_runs_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "no plan runs" in err and str(tmp_path / "nowhere") in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()
+
+
+def test_scene_poses_are_labelled_with_the_grasps_certified_there(brick_chain, tmp_path):
+    """Hand-made poses of a scene are states with no finger on: their conditions are the
+    top-scored ones and, per certified grasp the seed search finds there (recomputed
+    independently), its pair and each finger alone; a pose inside the table is refused naming
+    it, before anything is written; a rerun resumes."""
+    from datagen.stage import cell_seed
+    from plan.planner import scene_cell
+    from plan.pose_probe import CERTIFIED_MIN_ANGLE_DEG, ProbePose, grasps_exist
+    from plan.scene import load_scene
+
+    p, root = brick_chain
+    poses = [ProbePose.parse("start"), ProbePose.parse("x3:0.03,0,0")]
+    cfg = StateLabelConfig(per_mode=1, completions=2, seed=3, certified=2)
+    with pytest.raises(StageError, match="'sunk'.*into the environment"):
+        run_state_labels([], tmp_path / "bad", p, root, root / "datagen", cfg,
+                         poses={"sanity_foam_brick": poses + [ProbePose.parse("sunk:0,0,-0.02")]})
+    assert not (tmp_path / "bad").exists()
+    m = run_state_labels([], tmp_path / "poses", p, root, root / "datagen", cfg, poses={"sanity_foam_brick": poses})
+    assert [r["pose"] for r in m["cells"]] == ["start", "x3"]
+    scene = load_scene("sanity_foam_brick", p)
+    found = 0
+    for row, pose in zip(m["cells"], poses):
+        z = np.load(tmp_path / "poses" / "shards" / f"{row['cell_key']}.npz")
+        assert not z["own_contacts"].any()  # no finger on at a given pose
+        T = pose.pose(scene.object_pose)
+        np.testing.assert_allclose(z["object_pose"], T)
+        cell = scene_cell(scene, T, cell_seed(3, row["cell_key"]), p)
+        grasps = grasps_exist(cell, p, 2, CERTIFIED_MIN_ANGLE_DEG)[1]
+        c = z["certified"]
+        assert c.sum() == 3 * len(grasps) == row["certified"] and not c[:3].any()  # after the 3 top-scored
+        for k, m_ in enumerate(MODES):  # per mode block: each grasp's fingers that mode gives
+            blk = slice(3 + k * len(grasps), 3 + (k + 1) * len(grasps))
+            assert (z["mode"][blk] == k).all()
+            for f, name in enumerate(("thumb", "index")):
+                want = grasps[:, f] if m_ in ("both", name) else np.full((len(grasps), 3), INVALID_TOKEN)
+                np.testing.assert_allclose(z[name][blk], want)
+        found += len(grasps)
+    assert found > 0  # the brick standing on its table: the search certifies grasps there
+    assert StateLabelConfig().hashed() == {"per_mode": 2, "completions": 20, "seed": 0}  # older shards stay current
+    run_state_labels([], tmp_path / "poses", p, root, root / "datagen", cfg, poses={"sanity_foam_brick": poses})
+    assert json.loads((tmp_path / "poses" / "timings.json").read_text())["states_computed"] == 0
