@@ -147,6 +147,7 @@ plan:
   completions: 20       # latent samples of the generator (paper: 20)
   completion_check: null   # keys of train.completion_check for the planner's completions only ({refine: true})
   verify_rollouts: 1    # > 1: complete this many of MPPI's cheapest rollouts, keep the best (plan/planner.py best_verified)
+  final_placement: 0    # > 0: where a path's own contacts complete nothing, this many score-ranked placements one more stage allows (plan/final_placement.py)
   rollout_worlds: 2     # MPPI's rollout i runs in world i mod this (plan/rollout_worlds.py): part of the method
   rollout_processes: auto   # processes simulating those worlds, the planner's included; auto: the CPUs shared among
                             # the plans run at once, at most rollout_worlds; the plan does not depend on it

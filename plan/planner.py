@@ -67,6 +67,7 @@ class PathOutcome:
     rejected: str | None = None  # why the trajectory failed the physical checks (then no completion)
     failures: dict | None = None  # reason -> how many completions failed the check first there
     verified: list | None = None  # with plan.verify_rollouts > 1: per candidate rollout, its cost and selection draw
+    placement: dict | None = None  # with plan.final_placement: the candidates' selection draws, the one chosen
 
 
 @dataclass
@@ -270,18 +271,42 @@ def simulated_rollout(scene, params: dict, controls, new_sim, ccfg) -> dict:
     return out if why is None else {**out, "rejected": why}
 
 
-def completed_rollout(scene, models: Models, params: dict, sim: dict, seed: int) -> dict:
-    """``sim`` (from :func:`simulated_rollout`) completed with ``seed`` where it passed the checks."""
+def completed_rollout(scene, models: Models, params: dict, sim: dict, seed: int, sf=None) -> dict:
+    """``sim`` (from :func:`simulated_rollout`) completed with ``seed`` where it passed the checks;
+    where none of its completions is feasible and ``plan.final_placement`` is above 0, the
+    placement one more stage allows (:mod:`plan.final_placement`, ranked by ``sf``) instead."""
     if "rollout" not in sim or "rejected" in sim:  # not a pregrasp the simulation vouches for
         return sim
     pc = params["plan"]
-    mode, tips, feas, q, failures = complete_in_scene(scene, models, sim["rollout"], int(pc["completions"]), seed,
-                                                      params, int(pc["check_restarts"]))
-    return {**sim, "r_suc": float(feas.mean()), "final_mode": mode, "completions": tips, "feasible": feas,
-            "hand_q": q, "failures": failures, "contacts": None if mode is None else contact_mask(models.cvae[mode])}
+    roll, n, restarts = sim["rollout"], int(pc["completions"]), int(pc["check_restarts"])
+    mode, tips, feas, q, failures = complete_in_scene(scene, models, roll, n, seed, params, restarts)
+    out = {**sim, "r_suc": float(feas.mean()), "final_mode": mode, "completions": tips, "feasible": feas,
+           "hand_q": q, "failures": failures, "contacts": None if mode is None else contact_mask(models.cvae[mode])}
+    k = int(pc.get("final_placement", 0) or 0)
+    if feas.any() or k <= 0 or sf is None:
+        return out
+    from plan.final_placement import PLACEMENT_SEED_OFFSET, placement_candidates
+    from plan.pose_probe import FALLBACK_REACH_M
+
+    T = roll.final_pose
+    cell = scene_cell(scene, T, seed, params)
+    reach = float(models.reach[0, 1]) if models.reach is not None else FALLBACK_REACH_M
+    conds, on = placement_candidates(scene, sf, cell, T, roll.final_contacts, roll.final_active, k, reach,
+                                     np.random.default_rng(seed))
+    r_sel = [float(complete_at(scene, models, c, a, T, n, seed + PLACEMENT_SEED_OFFSET * (j + 1), params, restarts,
+                               cell)[2].mean()) for j, (c, a) in enumerate(zip(conds, on))]
+    log = {"own_failures": failures, "candidates": [{"thumb": on_[0], "index": on_[1], "r_select": round(r, 6)}
+                                                    for on_, r in zip(on.tolist(), r_sel)]}
+    if not r_sel or max(r_sel) <= 0:
+        return {**out, "placement": log}
+    j = int(np.argmax(r_sel))  # the first (best-scored) of the best; the report's draw is a fresh one
+    mode, tips, feas, q, failures = complete_at(scene, models, conds[j], on[j], T, n, seed, params, restarts, cell)
+    log.update(chosen=j, contacts=np.round(conds[j], 5).tolist())
+    return {**out, "r_suc": float(feas.mean()), "final_mode": mode, "completions": tips, "feasible": feas,
+            "hand_q": q, "failures": failures, "contacts": contact_mask(models.cvae[mode]), "placement": log}
 
 
-def best_verified(scene, models: Models, params: dict, elite: list, seed: int, new_sim, ccfg) -> dict:
+def best_verified(scene, models: Models, params: dict, elite: list, seed: int, new_sim, ccfg, sf=None) -> dict:
     """PathOutcome fields (less the path's identity and wall time) of the rollout a path reports.
 
     One candidate (``plan.verify_rollouts`` 1, the paper): MPPI's best, completed with ``seed``.
@@ -296,9 +321,9 @@ def best_verified(scene, models: Models, params: dict, elite: list, seed: int, n
     if len(elite) <= 1:
         cost, controls = elite[0] if elite else (np.inf, None)
         return {"cost": cost, **completed_rollout(scene, models, params,
-                                                  simulated_rollout(scene, params, controls, new_sim, ccfg), seed)}
+                                                  simulated_rollout(scene, params, controls, new_sim, ccfg), seed, sf)}
     sims = [simulated_rollout(scene, params, c, new_sim, ccfg) for _, c in elite]
-    tried = [completed_rollout(scene, models, params, s, seed + SELECTION_SEED_OFFSET * (j + 1))
+    tried = [completed_rollout(scene, models, params, s, seed + SELECTION_SEED_OFFSET * (j + 1), sf)
              for j, s in enumerate(sims)]
     j = int(np.argmax([t["r_suc"] for t in tried]))  # the first (cheapest) of the best
     log = [{"mppi_cost": round(float(c), 6), "r_select": round(t["r_suc"], 6),
@@ -308,7 +333,7 @@ def best_verified(scene, models: Models, params: dict, elite: list, seed: int, n
     # the report's own draw, from the rollout the selection draws chose (never a selection draw: the
     # best of several would flatter it; and where none completes, the cheapest gets the draw the
     # paper's single candidate would, so more candidates never take that chance away)
-    out = completed_rollout(scene, models, params, sims[j], seed)
+    out = completed_rollout(scene, models, params, sims[j], seed, sf)
     return {"cost": float(elite[j][0]), **out, "verified": log}
 
 
@@ -388,7 +413,7 @@ def _plan_scene(scene, models: Models, params: dict, seed: int, progress, rw: Ro
         t1 = time.perf_counter()
         t_mppi += t1 - tp
         out = best_verified(scene, models, params, elite if verify > 1 else [(cost, best)], seed + k,
-                            lambda: path_sim(FingertipWorld(scene, tip_cfg), pairs), ccfg)
+                            lambda: path_sim(FingertipWorld(scene, tip_cfg), pairs), ccfg, sf)
         t_complete += time.perf_counter() - t1
         out = report(k, PathOutcome(**ident, **out, wall_s=time.perf_counter() - tp))
         if out.r_suc > 0 and not result.success:

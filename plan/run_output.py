@@ -98,7 +98,8 @@ def metrics_of(result, params: dict) -> dict:
                    **({"exploded": o.exploded} if o.exploded else {}),
                    **({"rejected": o.rejected} if o.rejected else {}),
                    **({"completion_failures": o.failures} if o.failures else {}),
-                   **({"verified": o.verified} if o.verified else {})}
+                   **({"verified": o.verified} if o.verified else {}),
+                   **({"placement": o.placement} if o.placement else {})}
                   for o in result.outcomes],
         "score_variant": params["plan"]["score_variant"],
         "profile": params.get("profile"),
