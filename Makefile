@@ -5,12 +5,13 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: help install assets demo paper-models states-round tables retrain test test-slow bench clean
+.PHONY: help install assets demo paper-models states-round poses-round tables retrain test test-slow bench clean
 
 help:
 	@echo "make demo       small end-to-end pipeline run (smoke profile)"
 	@echo "make paper-models  the paper profile's dataset and the models the planner uses (about 2 h 10 min on 2 cores)"
 	@echo "make states-round  after paper-models: a hard-negative and an on-policy label round, the score refitted (about 50 min)"
+	@echo "make poses-round   after states-round: labels along the ladder scenes' slides, the score refitted on four label sets (about 12 min)"
 	@echo "make tables     the paper's experiments (Tables 1-3, IK order, baseline) with the paper profile"
 	@echo "make retrain    after adding manifests/objects/<id>.yaml: new shards and labels, retrained models"
 	@echo "make test       the test suite (default markers: not slow)"
@@ -92,6 +93,21 @@ states-round: assets
 	$(BIN)/pregrasp train score --profile paper --labels $(PAPER_OUT)/models_states/labels \
 		$(PAPER_OUT)/models_states/labels_mined $(PAPER_OUT)/models_states/labels_states \
 		--pretrain $(PAPER_OUT)/models_states/pretrain --for-mining --out $(PAPER_OUT)/models_states/score
+
+# Labels along a push (manifests/label_poses/ladder_slides.yaml: the ladder scenes' objects slid
+# over the table edge, with the grasps the seed search certifies there) and the score fitted on
+# all four label sets into $(PAPER_OUT)/models_poses. About 12 min on 2 cores; resumable. The
+# ladder's pregrasps need it together with plan.final_placement and plan.mppi.drag_m (README:
+# Planning); on the sanity scenes it measured worse than models_states.
+poses-round: assets
+	$(BIN)/pregrasp plan-labels --profile paper --poses-from ladder_slides --certified 3 \
+		--models $(PAPER_OUT)/models --dataset $(PAPER_OUT)/dataset --out $(PAPER_OUT)/models/labels_poses
+	@mkdir -p $(PAPER_OUT)/models_poses
+	for d in cvae pretrain labels labels_mined labels_states labels_poses; do ln -sfn ../models/$$d $(PAPER_OUT)/models_poses/$$d; done
+	$(BIN)/pregrasp train score --profile paper --labels $(PAPER_OUT)/models_poses/labels \
+		$(PAPER_OUT)/models_poses/labels_mined $(PAPER_OUT)/models_poses/labels_states \
+		$(PAPER_OUT)/models_poses/labels_poses --pretrain $(PAPER_OUT)/models_poses/pretrain --for-mining \
+		--out $(PAPER_OUT)/models_poses/score
 
 # The paper profile's experiments (params.yaml eval.experiments: main, scale, ablation, ik_order,
 # baseline; 3 seeds, 10 paths), resumable: an interrupted run loses no finished plan run. MODELS and

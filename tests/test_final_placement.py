@@ -12,8 +12,9 @@ from train.cvae import INVALID_TOKEN
 @pytest.fixture(scope="module")
 def brick(hand):
     """The foam-brick sanity scene (5 x 7.5 x 5 cm standing on a 1 m table centred at the origin)."""
-    from plan.scene import load_scene
     from test_train_stages import _tiny
+
+    from plan.scene import load_scene
 
     p = _tiny(["061_foam_brick"])
     return p, load_scene("sanity_foam_brick", p)

@@ -873,7 +873,7 @@ def test_verified_choice_takes_the_rollout_that_completes_and_reports_a_fresh_dr
         return {"r_suc": 0.0, "final_mode": None, "controls": controls, "rollout": object(),
                 **({"exploded": "NaN"} if controls == exploding else {})}
 
-    def complete(scene, models, params, sim, seed):
+    def complete(scene, models, params, sim, seed, sf=None):
         calls.append((sim["controls"], seed))
         rate = rates[sim["controls"]]
         return {**sim, "r_suc": rate if seed != 3 else rate / 5, "final_mode": "both"}
@@ -897,6 +897,49 @@ def test_verified_choice_takes_the_rollout_that_completes_and_reports_a_fresh_dr
     assert out["controls"] == "a" and out["r_suc"] == 0.0 and out["cost"] == -0.3
     assert [v.get("exploded") for v in out["verified"]] == [None, "NaN", None]  # the log says why
     assert calls[-1] == ("a", 3)  # with the report's seed: the draw one candidate would get
+
+
+def test_a_last_placement_is_tried_only_where_the_own_contacts_complete_nothing_and_reports_a_fresh_draw(
+        monkeypatch):
+    """plan.final_placement: off (0) or with an own completion that works, the path's own draw
+    stands; else the candidates are completed with selection seeds apart from the path's, the
+    best is chosen (the best-scored among equals) and completed again with the path's seed."""
+    import types
+
+    import plan.final_placement as fp
+    import plan.planner as planner
+
+    calls = []
+    own = {"feas": np.zeros(4, bool)}
+
+    def complete_own(scene, models, roll, n, seed, params, restarts):
+        return "thumb", np.zeros((n, 5, 3)), own["feas"], None, {"spacing": n}
+
+    def complete_at(scene, models, c, a, T, n, seed, params, restarts, cell=None):
+        calls.append((int(c[0, 0]), seed))
+        rate = {0: 0.0, 1: 0.5, 2: 0.5}[int(c[0, 0])] * (0.5 if seed == 9 else 1.0)
+        return "both", np.zeros((n, 5, 3)), np.arange(n) < rate * n, None, {}
+
+    conds = np.zeros((3, 2, 3))
+    conds[:, 0, 0] = [0, 1, 2]
+    monkeypatch.setattr(planner, "complete_in_scene", complete_own)
+    monkeypatch.setattr(planner, "complete_at", complete_at)
+    monkeypatch.setattr(planner, "scene_cell", lambda *a: None)
+    monkeypatch.setattr(fp, "placement_candidates", lambda *a: (conds, np.ones((3, 2), bool)))
+    models = types.SimpleNamespace(reach=None, cvae={"both": None, "thumb": None})
+    monkeypatch.setattr(planner, "contact_mask", lambda g: np.ones(5, bool))
+    roll = types.SimpleNamespace(final_pose=np.eye(4), final_contacts=np.zeros((2, 3)), final_active=np.ones(2, bool))
+    sim = {"r_suc": 0.0, "final_mode": None, "controls": "a", "rollout": roll}
+    params = {"plan": {"completions": 4, "check_restarts": 1, "final_placement": 3}}
+    out = planner.completed_rollout(None, models, params, sim, 9, sf=object())
+    assert out["r_suc"] == 0.25 and out["final_mode"] == "both"  # the report's draw, not the selection's 0.5
+    assert out["placement"]["chosen"] == 1 and [c["r_select"] for c in out["placement"]["candidates"]] == [0, .5, .5]
+    assert calls[-1] == (1, 9) and all(s != 9 for _, s in calls[:-1])
+    for p, feas in ((dict(params["plan"], final_placement=0), np.zeros(4, bool)), (params["plan"], np.ones(4, bool))):
+        calls.clear()
+        own["feas"] = feas
+        out = planner.completed_rollout(None, models, {"plan": p}, sim, 9, sf=object())
+        assert calls == [] and "placement" not in out and out["r_suc"] == feas.mean()
 
 
 def test_a_rollout_that_fails_the_physical_checks_is_never_completed(monkeypatch):

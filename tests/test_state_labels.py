@@ -201,3 +201,14 @@ def test_scene_poses_are_labelled_with_the_grasps_certified_there(brick_chain, t
     assert StateLabelConfig().hashed() == {"per_mode": 2, "completions": 20, "seed": 0}  # older shards stay current
     run_state_labels([], tmp_path / "poses", p, root, root / "datagen", cfg, poses={"sanity_foam_brick": poses})
     assert json.loads((tmp_path / "poses" / "timings.json").read_text())["states_computed"] == 0
+
+
+def test_the_command_refuses_scene_poses_given_by_halves_or_an_unknown_manifest_in_one_line(tmp_path, capsys):
+    from pregrasp.cli.main import main
+
+    for args, want in ((["--scenario", "sanity_foam_brick"], "--pose"), (["--pose", "a:0.01,0,0"], "--scenario"),
+                       (["--poses-from", "no_such_poses"], "ladder_slides")):
+        rc = main(["plan-labels", *args, "--out", str(tmp_path / "out"), "--profile", "smoke"])
+        err = capsys.readouterr().err
+        assert rc == 2 and want in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "out").exists()
