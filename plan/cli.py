@@ -209,20 +209,18 @@ def _probe(args) -> int:
 
 
 def _state_labels(args) -> int:
+    from plan.pose_probe import ProbePose
     from plan.state_labels import StateLabelConfig, label_poses_of, run_state_labels
+    from pregrasp.errors import PregraspError
+    from pregrasp.manifest.label_poses_manifest import load_label_poses
     from pregrasp.params import resolve_params
 
     params = apply_executor_options(resolve_params(args.params, args.profile), args)
-    from plan.pose_probe import ProbePose
-    from pregrasp.errors import PregraspError
-
     if bool(args.scenario) != bool(args.pose):
         raise PregraspError("scenario poses need both --scenario and --pose",
                             field="--pose" if args.scenario else "--scenario")
     poses = {sc: [ProbePose.parse(t) for t in args.pose] for sc in args.scenario or ()}
     for ref in args.poses_from or ():
-        from pregrasp.manifest.label_poses_manifest import load_label_poses
-
         for sc, ps in label_poses_of(load_label_poses(ref)[1]).items():
             poses[sc] = poses.get(sc, []) + ps
     cfg = StateLabelConfig(per_mode=int(args.per_mode), completions=int(args.completions), seed=int(args.seed),

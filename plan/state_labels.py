@@ -62,14 +62,6 @@ class StateLabelConfig:
     datagen seed search certifies there (:func:`plan.pose_probe.grasps_exist`): the positives
     the score's own picks miss where it ranks the state's good contacts low. 0: none."""
 
-    def hashed(self) -> dict:
-        """The options a shard's hash holds: ``certified`` only when set, so the shards labelled
-        before the option existed stay current."""
-        d = dict(vars(self))
-        if not d["certified"]:
-            del d["certified"]
-        return d
-
 
 @dataclass(frozen=True)
 class RunStates:
@@ -340,7 +332,7 @@ def state_labels_hash(params: dict, models_dir, cfg: StateLabelConfig, states_sh
 
     dg = params.get("datagen", {})
     return params_hash({"plan": plan_hash(params, Path(models_dir)), "mu": dg.get("mu"), "f_min_N": dg.get("f_min_N"),
-                        "cfg": cfg.hashed(), "states": states_sha})
+                        "cfg": vars(cfg), "states": states_sha})
 
 
 def run_state_labels(roots, out, params: dict, models_dir, dataset_dir, cfg: StateLabelConfig,

@@ -198,7 +198,6 @@ def test_scene_poses_are_labelled_with_the_grasps_certified_there(brick_chain, t
                 np.testing.assert_allclose(z[name][blk], want)
         found += len(grasps)
     assert found > 0  # the brick standing on its table: the search certifies grasps there
-    assert StateLabelConfig().hashed() == {"per_mode": 2, "completions": 20, "seed": 0}  # older shards stay current
     run_state_labels([], tmp_path / "poses", p, root, root / "datagen", cfg, poses={"sanity_foam_brick": poses})
     assert json.loads((tmp_path / "poses" / "timings.json").read_text())["states_computed"] == 0
 
