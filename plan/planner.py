@@ -117,12 +117,14 @@ def final_mode(active: np.ndarray) -> str | None:
     return None
 
 
-def complete_in_scene(scene, models: Models, rollout, n: int, seed: int, params: dict, restarts: int):
+def complete_in_scene(scene, models: Models, rollout, n: int, seed: int, params: dict, restarts: int,
+                      cell: PreparedCell | None = None):
     """(mode, completions (n, 5, 3), feasible (n,), hand_q of the first feasible, failures) at the
     final pose; ``failures`` counts the first test each infeasible completion failed
-    (:func:`datagen.grasp_check.check_grasps`'s reasons: spacing, wrench, tip_error, ...)."""
+    (:func:`datagen.grasp_check.check_grasps`'s reasons: spacing, wrench, tip_error, ...);
+    ``cell``: the final pose's :func:`scene_cell` (built from ``seed`` if None)."""
     return complete_at(scene, models, rollout.final_contacts, rollout.final_active, rollout.final_pose, n, seed,
-                       params, restarts)
+                       params, restarts, cell)
 
 
 def plan_completion_check(params: dict) -> CompletionCheck:
@@ -279,17 +281,18 @@ def completed_rollout(scene, models: Models, params: dict, sim: dict, seed: int,
         return sim
     pc = params["plan"]
     roll, n, restarts = sim["rollout"], int(pc["completions"]), int(pc["check_restarts"])
-    mode, tips, feas, q, failures = complete_in_scene(scene, models, roll, n, seed, params, restarts)
+    k = int(pc.get("final_placement", 0) or 0)
+    T = roll.final_pose
+    place = k > 0 and sf is not None
+    cell = scene_cell(scene, T, seed, params) if place else None  # the placement's checks share it
+    mode, tips, feas, q, failures = complete_in_scene(scene, models, roll, n, seed, params, restarts, cell)
     out = {**sim, "r_suc": float(feas.mean()), "final_mode": mode, "completions": tips, "feasible": feas,
            "hand_q": q, "failures": failures, "contacts": None if mode is None else contact_mask(models.cvae[mode])}
-    k = int(pc.get("final_placement", 0) or 0)
-    if feas.any() or k <= 0 or sf is None:
+    if feas.any() or not place:
         return out
     from plan.final_placement import PLACEMENT_SEED_OFFSET, placement_candidates
     from plan.pose_probe import FALLBACK_REACH_M
 
-    T = roll.final_pose
-    cell = scene_cell(scene, T, seed, params)
     reach = float(models.reach[0, 1]) if models.reach is not None else FALLBACK_REACH_M
     conds, on = placement_candidates(scene, sf, cell, T, roll.final_contacts, roll.final_active, k, reach,
                                      np.random.default_rng(seed))

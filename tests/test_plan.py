@@ -912,7 +912,7 @@ def test_a_last_placement_is_tried_only_where_the_own_contacts_complete_nothing_
     calls = []
     own = {"feas": np.zeros(4, bool)}
 
-    def complete_own(scene, models, roll, n, seed, params, restarts):
+    def complete_own(scene, models, roll, n, seed, params, restarts, cell=None):
         return "thumb", np.zeros((n, 5, 3)), own["feas"], None, {"spacing": n}
 
     def complete_at(scene, models, c, a, T, n, seed, params, restarts, cell=None):

@@ -34,7 +34,9 @@ from __future__ import annotations
 import re
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
+
+from pregrasp.manifest.strict_model import StrictModel, id_is_file_stem
 
 CELL_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 
@@ -44,11 +46,7 @@ MotionOrder = Literal["reverse", "forward"]
 TableKind = Literal["main", "scale", "ablation", "ik_order", "baseline"]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class Cell(_Strict):
+class Cell(StrictModel):
     """One plan-run configuration of an experiment (run once per seed)."""
 
     name: str = Field(description="Unique within the experiment; the run folder's name.")
@@ -99,7 +97,7 @@ class Cell(_Strict):
         return {**self.plan, **out}
 
 
-class ExperimentManifest(_Strict):
+class ExperimentManifest(StrictModel):
     """One experiment (paper table): cells x seeds of plan runs."""
 
     id: str = Field(description="Experiment name; must equal the file name stem.")
@@ -113,12 +111,7 @@ class ExperimentManifest(_Strict):
     @field_validator("id")
     @classmethod
     def _id_ok(cls, v, info: ValidationInfo):
-        from pathlib import Path
-
-        manifest = (info.context or {}).get("path")
-        if manifest is not None and Path(manifest).stem != v:
-            raise ValueError(f"id must equal the file name stem '{Path(manifest).stem}'")
-        return v
+        return id_is_file_stem(v, info)
 
     @field_validator("seeds")
     @classmethod

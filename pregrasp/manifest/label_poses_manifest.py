@@ -17,21 +17,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+from pydantic import Field, ValidationInfo, field_validator
 
 from pregrasp.errors import UnknownNameError
 from pregrasp.io.yaml_file import load_model
 from pregrasp.manifest.experiment_manifest import CELL_PATTERN, Vec3
 from pregrasp.manifest.named_file import named_yaml
 from pregrasp.manifest.scenario_registry import scenario_names
+from pregrasp.manifest.strict_model import StrictModel, id_is_file_stem
 from pregrasp.paths import manifests_root
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class LabelPose(_Strict):
+class LabelPose(StrictModel):
     """One pose of a scene's object, relative to its start."""
 
     label: str = Field(description="Unique within the manifest; names the state's label shard.")
@@ -48,7 +45,7 @@ class LabelPose(_Strict):
         return v
 
 
-class LabelPosesManifest(_Strict):
+class LabelPosesManifest(StrictModel):
     """Scenes x poses to label."""
 
     id: str = Field(description="Must equal the file name stem.")
@@ -59,10 +56,7 @@ class LabelPosesManifest(_Strict):
     @field_validator("id")
     @classmethod
     def _id_ok(cls, v, info: ValidationInfo):
-        manifest = (info.context or {}).get("path")
-        if manifest is not None and Path(manifest).stem != v:
-            raise ValueError(f"id must equal the file name stem '{Path(manifest).stem}'")
-        return v
+        return id_is_file_stem(v, info)
 
     @field_validator("poses")
     @classmethod

@@ -21,13 +21,11 @@ from __future__ import annotations
 from typing import Annotated
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator
+
+from pregrasp.manifest.strict_model import StrictModel
 
 Vec3 = Annotated[tuple[float, float, float], Field(description="x, y, z")]
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 def rpy_matrix(rpy_deg) -> np.ndarray:
@@ -37,7 +35,7 @@ def rpy_matrix(rpy_deg) -> np.ndarray:
     return Rotation.from_euler("xyz", np.asarray(rpy_deg, float), degrees=True).as_matrix()
 
 
-class BoxSpec(_Strict):
+class BoxSpec(StrictModel):
     """A static box of the environment."""
 
     name: str
@@ -59,7 +57,7 @@ class BoxSpec(_Strict):
         return T
 
 
-class ScenarioManifest(_Strict):
+class ScenarioManifest(StrictModel):
     id: str
     object: str = Field(description="object manifest id")
     scale: Vec3 = (1.0, 1.0, 1.0)
