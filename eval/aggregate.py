@@ -23,6 +23,7 @@ def aggregate(runs: list[dict]) -> dict:
     ok = [r for r in runs if r.get("success")]
     cert = [r.get("certification") or {} for r in runs]
     lift = [r.get("lift") for r in ok if r.get("lift")]
+    hold = [x["holding_force_N"] for x in lift if x.get("holding_balanced")]
     return {
         "runs": len(runs),
         "successes": len(ok),
@@ -33,12 +34,19 @@ def aggregate(runs: list[dict]) -> dict:
         "max_penetration_m": max((max(c.get("max_penetration_fingertip_object_m", 0.0),
                                       c.get("max_penetration_object_environment_m", 0.0)) for c in cert), default=None),
         "lift_held": sum(bool(x.get("held")) for x in lift) if lift else 0,
+        # the fingertip force the lifted grasps need to hold the weight (plan.grasp_lift), median
+        "holding_force_N": float(np.median(hold)) if hold else None,
     }
 
 
 def fmt(ms: tuple[float, float] | None, digits: int = 3) -> str:
     """``mean (std)`` or ``NA``."""
     return "NA" if ms is None else f"{ms[0]:.{digits}f} ({ms[1]:.{digits}f})"
+
+
+def fmt_force(value: float | None) -> str:
+    """A force in newtons to one decimal, or ``-``."""
+    return "-" if value is None else f"{value:.1f}"
 
 
 DIFF_NOTE = "\ndiff: ours minus the paper, means; NA where a side failed every run, - where a side has no number.\n"

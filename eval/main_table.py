@@ -3,14 +3,17 @@ difference of the means (ours minus paper)."""
 
 from __future__ import annotations
 
-from eval.aggregate import DIFF_NOTE, aggregate, fmt, fmt_diff
+from eval.aggregate import DIFF_NOTE, aggregate, fmt, fmt_diff, fmt_force
 from eval.paper_numbers import TABLE1
+
+HOLDING_NOTE = ("holding N: the largest fingertip force the lifted grasps need to hold the object's weight, "
+                "median over the successful runs (- where none balances it).\n")
 
 
 def main_table(runs_by_scene: dict[str, list[dict]]) -> str:
     rows = ["| scene | runs | successes | r_suc (ours) | r_suc (paper) | r_suc diff | N_path (ours) | N_path (paper) | "
-            "N_path diff | wall s (ours) | certified | lift held |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "N_path diff | wall s (ours) | certified | lift held | holding N |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for scene, runs in sorted(runs_by_scene.items()):
         a = aggregate(runs)
         paper = TABLE1.get(scene)
@@ -19,5 +22,5 @@ def main_table(runs_by_scene: dict[str, list[dict]]) -> str:
         dn = fmt_diff(a["n_path"], paper and paper[1], have_paper=paper is not None)
         rows.append(f"| {scene} | {a['runs']} | {a['successes']} | {fmt(a['r_suc'])} | {pr} | {dr} | "
                     f"{fmt(a['n_path'])} | {pn} | {dn} | {fmt(a['wall_time_s'], 1)} | {a['certified']}/{a['runs']} | "
-                    f"{a['lift_held']} |")
-    return "\n".join(rows) + "\n" + DIFF_NOTE
+                    f"{a['lift_held']} | {fmt_force(a['holding_force_N'])} |")
+    return "\n".join(rows) + "\n" + DIFF_NOTE + HOLDING_NOTE

@@ -256,8 +256,26 @@ def _triangles(args) -> int:
     return 0
 
 
+def _lift(args) -> int:
+    from plan.dataset_lift import lift_cells
+    from pregrasp.io.atomic_write import write_json
+    from pregrasp.params import resolve_params
+
+    params = resolve_params(args.params, args.profile)
+    rows = lift_cells(params, args.dataset, args.cell, args.grasps, args.controller)
+    print(f"{'cell':>48}  {'kg':>5}  {'held':>6}  {'balanced':>8}  holding force N (min / median / max)")
+    for r in rows:
+        f = " / ".join(f"{v:.1f}" for v in r["holding_force_N"]) if r["holding_force_N"] else "-"
+        print(f"{r['cell']:>48}  {r['mass_kg']:>5.3f}  {r['held']:>2} / {r['lifted']:<2}  {r['balanced']:>8}  {f}")
+    if args.out:
+        write_json(args.out, {"controller": rows[0]["controller"] if rows else args.controller, "cells": rows})
+        print(f"wrote {args.out}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    """Adds ``plan``, ``plan-stage``, ``plan-triangles``, ``plan-prior``, ``plan-probe`` and ``plan-labels``."""
+    """Adds ``plan``, ``plan-stage``, ``plan-triangles``, ``plan-prior``, ``plan-probe``, ``plan-lift`` and
+    ``plan-labels``."""
     q = sub.add_parser("plan-stage", help="the DVC 'plan' stage: every scenario x seed of the profile (resumes)")
     q.add_argument("--out", required=True)
     q.add_argument("--params", default="params.yaml")
@@ -334,6 +352,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--models", default="data/train", help="folder with cvae/, score/ and the label sets")
     b.add_argument("--dataset", default="data/datagen")
     b.set_defaults(func=_probe)
+    lf = sub.add_parser("plan-lift", help="the grasp-and-lift test on the dataset's own certified grasps: how far "
+                                          "its verdicts can be trusted, and the fingertip force each grasp needs "
+                                          "to hold its object's weight")
+    lf.add_argument("--cell", action="append", required=True,
+                    help="a dataset cell, e.g. 003_cracker_box__table__s1.000-1.000-1.000 (repeat for several)")
+    lf.add_argument("--grasps", type=int, default=10, help="grasps per cell, evenly spread over its shard")
+    lf.add_argument("--controller", choices=("squeeze", "force"), default=None,
+                    help="the finger controller (default: plan.lift_test.controller)")
+    lf.add_argument("--out", default=None, help="a .json with the figures and one row per grasp")
+    lf.add_argument("--params", default="params.yaml")
+    lf.add_argument("--profile", default=None)
+    lf.add_argument("--dataset", default="data/datagen")
+    lf.set_defaults(func=_lift)
     sl = sub.add_parser("plan-labels", help="score labels at the states plan runs reached (the planner's own "
                                             "search: where the score over-estimates), for `train score --labels`")
     sl.add_argument("--runs", nargs="+", default=None,

@@ -69,3 +69,16 @@ def json_round(x):
     import json
 
     return json.loads(json.dumps(x))
+
+def test_holding_force_is_the_median_over_successful_runs_that_balance():
+    def lifted(success, force, balanced=True, held=False):
+        r = _run(success, 0.5 if success else 0.0, 1 if success else 10)
+        r["lift"] = {"held": held, "holding_force_N": force, "holding_balanced": balanced}
+        return r
+
+    a = aggregate([lifted(True, 4.0, held=True), lifted(True, 30.0), lifted(True, 900.0, balanced=False),
+                   lifted(True, 10.0), lifted(False, 1.0)])
+    assert a["lift_held"] == 1 and a["holding_force_N"] == pytest.approx(10.0)  # of 4, 30, 10
+    assert aggregate([lifted(True, 5.0, balanced=False)])["holding_force_N"] is None
+    md = main_table({"plate": [lifted(True, 4.0), lifted(True, 6.0)]})
+    assert md.splitlines()[0].endswith("| lift held | holding N |") and "| 0 | 5.0 |" in md

@@ -119,7 +119,7 @@ def test_report_writes_html_with_embedded_plots(runs, tmp_path):
     p.feed(doc)
     p.close()
     assert not p.errors and p.stack == [], (p.errors, p.stack)
-    assert p.tables == 1 and p.rows == [3] and p.th == 12  # food_container, plate, ruler
+    assert p.tables == 1 and p.rows == [3] and p.th == 13  # food_container, plate, ruler
     assert len(p.imgs) == 3
     for src in p.imgs:
         head, b64 = src.split(",", 1)
