@@ -172,8 +172,6 @@ plan:
     iterations: 80
     prior_weight: 0.05  # pull of in-between frames towards the keyframe interpolation
     clearance_m: 0.01   # fingers not in contact are pushed this far out of the object
-  lift_test:            # grasp-and-lift of the reported grasp (plan/grasp_lift.py; its holding_force_N with it)
-    controller: squeeze # squeeze | force (the grasp's holding forces as joint forces; pregrasp plan-lift compares)
 
 eval:                   # experiments: manifests/experiments/<name>.yaml, one paper table each
   experiments: [sanity, ladder, topple, main, scale, ablation, ik_order, baseline]   # what `pregrasp eval run` runs without --experiment

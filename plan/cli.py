@@ -262,14 +262,17 @@ def _lift(args) -> int:
     from pregrasp.params import resolve_params
 
     params = resolve_params(args.params, args.profile)
-    rows = lift_cells(params, args.dataset, args.cell, args.grasps, args.controller)
+    rows = lift_cells(params, args.dataset, args.cell, args.grasps)
     print(f"{'cell':>48}  {'kg':>5}  {'held':>6}  {'balanced':>8}  holding force N (min / median / max)")
     for r in rows:
         f = " / ".join(f"{v:.1f}" for v in r["holding_force_N"]) if r["holding_force_N"] else "-"
         print(f"{r['cell']:>48}  {r['mass_kg']:>5.3f}  {r['held']:>2} / {r['lifted']:<2}  {r['balanced']:>8}  {f}")
     if args.out:
-        write_json(args.out, {"controller": rows[0]["controller"] if rows else args.controller, "cells": rows})
-        print(f"wrote {args.out}")
+        from plan.dataset_lift import render_lift
+
+        write_json(args.out, {"cells": rows})
+        png = render_lift(rows, Path(args.out).with_suffix(".png"))
+        print(f"wrote {args.out} and {png}")
     return 0
 
 
@@ -358,9 +361,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     lf.add_argument("--cell", action="append", required=True,
                     help="a dataset cell, e.g. 003_cracker_box__table__s1.000-1.000-1.000 (repeat for several)")
     lf.add_argument("--grasps", type=int, default=10, help="grasps per cell, evenly spread over its shard")
-    lf.add_argument("--controller", choices=("squeeze", "force"), default=None,
-                    help="the finger controller (default: plan.lift_test.controller)")
-    lf.add_argument("--out", default=None, help="a .json with the figures and one row per grasp")
+    lf.add_argument("--out", default=None, help="a .json with the figures and one row per grasp, and a .png beside it")
     lf.add_argument("--params", default="params.yaml")
     lf.add_argument("--profile", default=None)
     lf.add_argument("--dataset", default="data/datagen")

@@ -5,7 +5,6 @@ the planner; this puts figures on both per (object, context, scale) cell."""
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,17 +28,15 @@ def lift_cell(shards_dir: Path, key: str, n: int, params: dict, cfg: LiftConfig)
         rows.append({"grasp": int(i), **r})
     force = [r["holding_force_N"] for r in rows if r["holding_balanced"]]
     return {"cell": key, "object": b.object_id, "context": b.context_id, "mass_kg": round(float(cell.obj.mass_kg), 4),
-            "controller": cfg.controller, "lifted": len(rows), "held": sum(r["held"] for r in rows),
+            "lifted": len(rows), "held": sum(r["held"] for r in rows),
             "balanced": len(force),
             "holding_force_N": [round(float(np.min(force)), 2), round(float(np.median(force)), 2),
                                 round(float(np.max(force)), 2)] if force else None,
             "median_slip_m": round(float(np.median([r["slip_m"] for r in rows])), 4), "grasps": rows}
 
 
-def lift_cells(params: dict, dataset_dir: str | Path, keys: list[str], n: int, controller: str | None = None,
-               progress: bool = True) -> list[dict]:
-    """:func:`lift_cell` for each cell key of the dataset at ``dataset_dir``, with
-    ``plan.lift_test`` (its ``controller`` replaced by ``controller`` when given)."""
+def lift_cells(params: dict, dataset_dir: str | Path, keys: list[str], n: int, progress: bool = True) -> list[dict]:
+    """:func:`lift_cell` for each cell key of the dataset at ``dataset_dir``, with ``plan.lift_test``."""
     from tqdm import tqdm
 
     from pregrasp.errors import UnknownNameError
@@ -50,6 +47,38 @@ def lift_cells(params: dict, dataset_dir: str | Path, keys: list[str], n: int, c
         if k not in have:
             raise UnknownNameError("dataset cell", k, have, path=shards, field="--cell")
     cfg = LiftConfig.from_dict((params.get("plan") or {}).get("lift_test"))
-    if controller is not None:
-        cfg = replace(cfg, controller=controller)
     return [lift_cell(shards, k, n, params, cfg) for k in tqdm(keys, desc="lift", disable=not progress)]
+
+
+def render_lift(cells: list[dict], path: str | Path) -> Path:
+    """One row per cell of :func:`lift_cells`: each lifted grasp at the fingertip force it needs to
+    hold the object (log scale; grasps no forces balance at the right edge), filled where the
+    lift held, hollow where it dropped the object; PNG at ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9.0, 0.6 * len(cells) + 1.8))
+    balanced = [g["holding_force_N"] for c in cells for g in c["grasps"] if g["holding_balanced"]]
+    top = max(balanced, default=10.0) * 3.0  # where "no forces balance" is drawn
+    for y, c in enumerate(cells):
+        for g in c["grasps"]:
+            x = g["holding_force_N"] if g["holding_balanced"] else top
+            ax.scatter([x], [y], s=40, marker="o", facecolors="tab:green" if g["held"] else "none",
+                       edgecolors="tab:green" if g["held"] else "tab:red", linewidths=1.2)
+    ax.axvline(top / 1.7, color="0.7", linewidth=0.8)
+    ax.text(top, len(cells) - 0.5, "no forces\nbalance", ha="center", va="top", fontsize=7, color="0.4")
+    ax.set_xscale("log")
+    ax.set_yticks(range(len(cells)), [f"{c['cell']} ({c['mass_kg']:.2f} kg)" for c in cells], fontsize=7)
+    ax.set_xlabel("largest fingertip force needed to hold the weight (N)")
+    held = sum(c["held"] for c in cells)
+    lifted = sum(c["lifted"] for c in cells)
+    ax.set_title(f"grasp-and-lift of certified dataset grasps: {held} of {lifted} held (filled), dropped hollow",
+                 fontsize=9)
+    ax.set_ylim(-0.5, len(cells) - 0.3)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path

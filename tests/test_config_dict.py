@@ -63,11 +63,3 @@ def test_every_config_of_the_shipped_params_builds(profile):
     FingertipConfig.from_dict(pl["fingertip"]), CertificationConfig.from_dict(pl["certification"])
     ClosurePriorConfig.from_dict(pl["closure_prior"]), LiftConfig.from_dict(pl.get("lift_test"))
 
-
-def test_an_unknown_lift_controller_is_an_error_naming_the_field():
-    from plan.grasp_lift import LiftConfig
-    from pregrasp.errors import ManifestError
-
-    assert LiftConfig.from_dict({"controller": "force"}).controller == "force"
-    with pytest.raises(ManifestError, match="plan.lift_test.controller.*squeeze, force"):
-        LiftConfig.from_dict({"controller": "grip"})

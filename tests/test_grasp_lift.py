@@ -17,27 +17,24 @@ def test_lift_holds_for_a_certified_box_grasp_and_fails_open(foam_brick_grasps):
         assert not r["held"] and abs(r["rise_m"]) < 0.02
 
 
-def test_the_holding_figure_and_the_force_controller_on_the_same_grasps(foam_brick_grasps):
-    """Every lift reports the fingertip force its touching fingers need to hold the weight; the
-    brick (28 g) needs a few newtons, so the force controller, which applies those forces
-    (times a margin) as joint forces, holds most grasps; open fingers still hold nothing."""
+def test_every_lift_reports_the_force_its_certified_contacts_need(foam_brick_grasps):
+    """The figure beside ``held``: the brick (28 g) needs a few newtons at the grasp's touching
+    fingers; the same grasps on a brick 40 times heavier need more than twice that (the 1 N grip
+    floor dominates the light one); with the fingers driven open nothing is held, the figure
+    still reported."""
     from dataclasses import replace
 
-    from plan.grasp_lift import LiftConfig, lift_test
+    from plan.grasp_lift import lift_test
 
     cell, b = foam_brick_grasps
-    force = replace(LiftConfig(), controller="force")
-    runs = [lift_test(cell.hand, cell.obj, cell.T, cell.ctx.boxes, q, cell.obj.friction_mu, force) for q in b.hand_q]
+    runs = [lift_test(cell.hand, cell.obj, cell.T, cell.ctx.boxes, q, cell.obj.friction_mu) for q in b.hand_q[:3]]
     assert all(len(r["touching"]) >= 3 and r["holding_balanced"] for r in runs), runs
-    assert all(1.0 <= r["holding_force_N"] < 10.0 for r in runs)  # at least the grip, far under the hand's strength
-    assert all(r["force_balanced"] and not r["force_capped"] for r in runs)
-    assert sum(r["held"] for r in runs) >= 0.6 * len(runs), [(r["rise_m"], r["slip_m"]) for r in runs]
-    heavy = replace(cell.obj, mass_kg=40 * cell.obj.mass_kg)  # the same grasps on a brick 40 times heavier
-    r = lift_test(cell.hand, heavy, cell.T, cell.ctx.boxes, b.hand_q[0], cell.obj.friction_mu, LiftConfig())
-    assert r["holding_balanced"] and r["holding_force_N"] > 2 * runs[0]["holding_force_N"]  # the grip floor is 1 N
-    r = lift_test(cell.hand, cell.obj, cell.T, cell.ctx.boxes, b.hand_q[0], cell.obj.friction_mu, force,
-                  open_fingers=True)
-    assert not r["held"] and "force_balanced" not in r
+    assert all(1.0 <= r["holding_force_N"] < 10.0 for r in runs)  # at least the grip, far under a hand's strength
+    heavy = replace(cell.obj, mass_kg=40 * cell.obj.mass_kg)
+    r = lift_test(cell.hand, heavy, cell.T, cell.ctx.boxes, b.hand_q[0], cell.obj.friction_mu)
+    assert r["holding_balanced"] and r["holding_force_N"] > 2 * runs[0]["holding_force_N"]
+    r = lift_test(cell.hand, cell.obj, cell.T, cell.ctx.boxes, b.hand_q[0], cell.obj.friction_mu, open_fingers=True)
+    assert not r["held"] and r["holding_force_N"] == runs[0]["holding_force_N"]
 
 
 def test_plan_lift_lifts_a_dataset_cell_and_refuses_an_unknown_one_in_one_line(foam_brick_grasps, tmp_path, capsys):
@@ -54,7 +51,8 @@ def test_plan_lift_lifts_a_dataset_cell_and_refuses_an_unknown_one_in_one_line(f
                "--profile", "smoke"])
     assert rc == 0
     c = json.loads(out.read_text())["cells"][0]
-    assert c["cell"] == key and c["lifted"] == 3 and c["controller"] == "squeeze" and c["balanced"] == 3
+    assert (tmp_path / "lift.png").stat().st_size > 5000  # the picture beside it
+    assert c["cell"] == key and c["lifted"] == 3 and c["balanced"] == 3
     assert c["held"] == sum(g["held"] for g in c["grasps"]) and [g["grasp"] for g in c["grasps"]] == [0, 2, 5]
     assert c["holding_force_N"][0] <= c["holding_force_N"][1] <= c["holding_force_N"][2] < 10.0
     capsys.readouterr()
@@ -62,4 +60,4 @@ def test_plan_lift_lifts_a_dataset_cell_and_refuses_an_unknown_one_in_one_line(f
                "--out", str(tmp_path / "other.json"), "--profile", "smoke"])
     err = capsys.readouterr().err
     assert rc == 2 and "no_such__table" in err and key in err and "Traceback" not in err
-    assert not (tmp_path / "other.json").exists()
+    assert not (tmp_path / "other.json").exists() and not (tmp_path / "other.png").exists()

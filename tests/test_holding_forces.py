@@ -61,3 +61,34 @@ def test_fingers_pressing_from_above_cannot_hold_the_weight():
     assert not h.balanced and h.residual > 0.5
     # pulling the object up (a load upwards) they can hold
     assert holding_forces(p, n, np.zeros(3), -0.5 * G, 0.5, 0.5).balanced
+
+
+def test_the_completion_check_s_holding_gate_fails_grasps_that_need_more_than_the_limit(foam_brick_grasps):
+    """``train.completion_check.max_holding_force_N``: the brick's certified grasps pass at 10 N
+    (it weighs 28 g), fail below the minimum normal force, and fail at 10 N once the brick is a
+    hundred times heavier; what fails says ``holding`` and loses its configuration."""
+    import copy
+    from dataclasses import replace
+
+    from datagen.grasp_check import CheckResult
+    from train.completion import holding_gate
+
+    cell, b = foam_brick_grasps
+    k = len(b.contacts)
+
+    def result():
+        return CheckResult(np.ones(k, bool), np.full(k, "", dtype=object), b.contacts.copy(), b.normals.copy(),
+                           b.hand_q.copy())
+
+    active = np.ones((k, 5), bool)
+    r = result()
+    holding_gate(cell, r, active, 10.0)
+    assert r.feasible.all() and (r.reason == "").all()
+    r = result()
+    holding_gate(cell, r, active, 0.5 * cell.wcfg.f_min_N)
+    assert not r.feasible.any() and (r.reason == "holding").all() and not r.hand_q.any()
+    heavy = copy.copy(cell)
+    heavy.obj = replace(cell.obj, mass_kg=100 * cell.obj.mass_kg)
+    r = result()
+    holding_gate(heavy, r, active, 10.0)
+    assert not r.feasible.any() and (r.reason == "holding").all()  # 2.8 kg: 31-70 N

@@ -62,6 +62,12 @@ class CompletionCheck:
     """With generators that decode a hand (``train.cvae.hand_decoder``): the decoded hand is one
     of the check's IK starts (in place of one opposition guess). It changes where the search
     starts, not what it certifies."""
+    max_holding_force_N: float = 0.0
+    """Above 0, a stricter certificate than Section 3's (the one setting here that changes what
+    is certified): a completion passes only if its contacting fingers can also hold the object's
+    weight with at most this force per fingertip (friction and minimum normal force of the
+    wrench test; :func:`pregrasp.feasibility.holding_forces.holding_force_needed`); reason
+    ``holding`` otherwise. 0: the paper's check."""
 
     @classmethod
     def from_dict(cls, d: dict | None, section: str = "train.completion_check") -> "CompletionCheck":
@@ -74,6 +80,9 @@ class CompletionCheck:
         if c.cascade_second not in SECONDS:
             raise ManifestError(f"expected one of {', '.join(SECONDS)}, got {c.cascade_second!r}",
                                 field=f"{section}.cascade_second")
+        if not c.max_holding_force_N >= 0.0:
+            raise ManifestError(f"expected a force in newtons, at least 0 (0: off), got {c.max_holding_force_N!r}",
+                                field=f"{section}.max_holding_force_N")
         if not c.latent_scale >= 0.0:
             raise ManifestError(f"expected a number at least 0, got {c.latent_scale!r}",
                                 field=f"{section}.latent_scale")
@@ -93,9 +102,27 @@ def certify_completions(cell: PreparedCell, tips: np.ndarray, active: np.ndarray
                                                                   max_slide_m=check.refine_max_slide_m),
                           restarts=restarts, seed=seed, library=library, projection=check.projection)
         tips, q0 = r.tips, r.q
-    return check_grasps(cell, tips, active, restarts=restarts, seed=seed, library=library, closure=closure,
-                        q_init=q0, candidates=check.candidates, exposed=check.exposed,
-                        projection=check.projection)
+    res = check_grasps(cell, tips, active, restarts=restarts, seed=seed, library=library, closure=closure,
+                       q_init=q0, candidates=check.candidates, exposed=check.exposed, projection=check.projection)
+    if check.max_holding_force_N > 0:
+        holding_gate(cell, res, np.asarray(active, bool), check.max_holding_force_N)
+    return res
+
+
+def holding_gate(cell: PreparedCell, res: CheckResult, active: np.ndarray, max_force_N: float) -> None:
+    """Fail, in place (reason ``holding``), the feasible grasps of ``res`` whose ``active``
+    (K, 5) fingers cannot hold the object's weight at the cell's pose with at most
+    ``max_force_N`` a fingertip, at the wrench test's friction and minimum normal force."""
+    from pregrasp.feasibility.holding_forces import holding_force_needed
+
+    for k in np.flatnonzero(res.feasible):
+        a = active[k]
+        need, ok = holding_force_needed(res.contacts[k, a], res.normals[k, a], cell.obj, cell.T, cell.wcfg.mu,
+                                        cell.wcfg.f_min_N)
+        if not ok or need > max_force_N:
+            res.feasible[k] = False
+            res.reason[k] = "holding"
+            res.hand_q[k] = 0.0
 
 
 def generators_for(models: dict, check: CompletionCheck) -> dict:

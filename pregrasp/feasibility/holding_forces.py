@@ -80,3 +80,18 @@ def holding_forces(points: np.ndarray, normals: np.ndarray, center_of_mass: np.n
     f = np.asarray(qp.results.x, float)
     resid = float(np.linalg.norm(G @ f + w)) / max(float(np.linalg.norm(load_N)), 1e-9)
     return HoldingForces(f.reshape(n, 3), resid, bool(resid <= tol))
+
+
+def weight_force(mass_kg: float, object_pose: np.ndarray, gravity_m_s2=(0.0, 0.0, -9.81)) -> np.ndarray:
+    """(3,) newtons, object frame: the weight of an object of ``mass_kg`` at ``object_pose``
+    (4, 4), world <- object, under the world-frame ``gravity_m_s2``."""
+    return float(mass_kg) * (np.asarray(object_pose, float)[:3, :3].T @ np.asarray(gravity_m_s2, float))
+
+
+def holding_force_needed(points: np.ndarray, normals: np.ndarray, obj, object_pose: np.ndarray, mu: float,
+                         f_min_N: float) -> tuple[float, bool]:
+    """(the largest fingertip force in newtons, whether any forces balance) for contacts
+    ``points`` / ``normals`` (m, 3), object frame, holding the processed object ``obj`` (its
+    ``mass_kg`` and ``center_of_mass``) against its weight at ``object_pose``."""
+    h = holding_forces(points, normals, obj.center_of_mass, weight_force(obj.mass_kg, object_pose), mu, f_min_N)
+    return float(np.linalg.norm(h.forces, axis=1).max()), h.balanced

@@ -196,12 +196,6 @@ class SimHand:
             j.set_drive_target(float(q[k]))
             j.set_drive_velocity_target(float(qv[k]))
 
-    def set_joint_forces(self, tau) -> None:
-        """Joint forces (28,) in ``q`` order (N on the wrist's prismatic joints, N m on the
-        revolute ones), added to the drives' from the next step on, until set again."""
-        tau = self._check_q(tau)
-        self.articulation.set_qf(tau[self._to_sim].astype(np.float32))
-
     def targets(self) -> np.ndarray:
         """(28,) current PD position targets."""
         out = np.empty(len(self._to_sim))

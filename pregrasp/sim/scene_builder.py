@@ -191,10 +191,6 @@ class SimScene:
         """PD targets (28,) of the hand's joint drives."""
         self.hand.set_targets(q, qvel)
 
-    def set_hand_joint_forces(self, tau) -> None:
-        """Joint forces (28,) of the hand from the next step on (see ``SimHand.set_joint_forces``)."""
-        self.hand.set_joint_forces(tau)
-
     def fingertip_positions(self) -> np.ndarray:
         """(5, 3) world fingertip positions, thumb to little."""
         return self.hand.fingertip_positions()
