@@ -31,10 +31,11 @@ def _expand(name, tmp_path, **kw):
 
 def test_every_experiment_loads():
     assert experiment_names() == ["ablation", "baseline", "ik_order", "ladder", "ladder_placed", "main", "sanity",
-                                  "scale", "topple"]
+                                  "sanity_holdable", "scale", "topple"]
     for n in experiment_names():
         _, m = load_experiment(n)
-        assert m.id == n and m.table == ("main" if n in ("sanity", "ladder", "ladder_placed", "topple") else n)
+        own = ("sanity", "sanity_holdable", "ladder", "ladder_placed", "topple")  # ours, in the main table's form
+        assert m.id == n and m.table == ("main" if n in own else n)
         assert m.seeds == ([0, 1, 2, 3, 4, 5] if n == "topple" else [0, 1, 2])
 
 
