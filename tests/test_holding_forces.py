@@ -77,8 +77,8 @@ def test_the_completion_check_s_holding_gate_fails_grasps_that_need_more_than_th
     k = len(b.contacts)
 
     def result():
-        return CheckResult(np.ones(k, bool), np.full(k, "", dtype=object), b.contacts.copy(), b.normals.copy(),
-                           b.hand_q.copy())
+        return CheckResult(np.ones(k, bool), np.full(k, "").astype(str), b.contacts.copy(), b.normals.copy(),
+                           b.hand_q.copy())  # the reasons as check_grasps returns them: fixed-width str
 
     active = np.ones((k, 5), bool)
     r = result()

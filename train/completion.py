@@ -115,14 +115,16 @@ def holding_gate(cell: PreparedCell, res: CheckResult, active: np.ndarray, max_f
     ``max_force_N`` a fingertip, at the wrench test's friction and minimum normal force."""
     from pregrasp.feasibility.holding_forces import holding_force_needed
 
+    reason = res.reason.astype(object)  # the check's reasons are a fixed-width str array
     for k in np.flatnonzero(res.feasible):
         a = active[k]
         need, ok = holding_force_needed(res.contacts[k, a], res.normals[k, a], cell.obj, cell.T, cell.wcfg.mu,
                                         cell.wcfg.f_min_N)
         if not ok or need > max_force_N:
             res.feasible[k] = False
-            res.reason[k] = "holding"
+            reason[k] = "holding"
             res.hand_q[k] = 0.0
+    res.reason = reason.astype(str)
 
 
 def generators_for(models: dict, check: CompletionCheck) -> dict:
