@@ -19,7 +19,9 @@ thumb on a rounded edge, where the normal turns within a millimetre).
 The fingers' contacts move while they close: on the sanity sugar box (seed 0) the thumb slid
 2 cm up the box to oppose the index and the little finger came off, and the grasp held with 16 N
 at the thumb where the certified contacts need 54 N. So ``held`` judges the grasp the fingers
-settle into, ``holding_force_N`` the certified one. A controller that applies the certified
+settle into, ``holding_force_N`` the certified one; ``settle_drift_m`` says how far apart they are
+(the largest distance, object frame, between a touching fingertip after the closing and its
+contact at the grasp). A controller that applies the certified
 contacts' holding forces as joint forces (``J(q)^T f`` every step, soft drives bringing the tips
 to the surface) was tried and dropped: 15 of 50 dataset grasps held against the squeeze's 15,
 3 of the 8 sanity grasps against 6 (``docs/history.md``).
@@ -120,6 +122,10 @@ def lift_test(hand, obj, object_pose: np.ndarray, boxes, q_grasp: np.ndarray, fr
     dt = sim.cfg.timestep_s
     sim.set_hand_targets(target)
     sim.step(int(cfg.close_s / dt))
+    if len(fingers):  # how far the closed fingers' tips are from the grasp's contacts, object frame
+        P = sim.object_pose("object")
+        tips = (sim.fingertip_positions()[fingers] - P[:3, 3]) @ P[:3, :3]
+        out["settle_drift_m"] = round(float(np.linalg.norm(tips - pts, axis=1).max()), 5)
     z0_obj = sim.object_pose("object")[2, 3]
     rel0 = sim.object_pose("object")[:3, 3] - sim.hand_q()[:3]
     n_lift = int(cfg.lift_s / dt)

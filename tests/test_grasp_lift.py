@@ -30,11 +30,13 @@ def test_every_lift_reports_the_force_its_certified_contacts_need(foam_brick_gra
     runs = [lift_test(cell.hand, cell.obj, cell.T, cell.ctx.boxes, q, cell.obj.friction_mu) for q in b.hand_q[:3]]
     assert all(len(r["touching"]) >= 3 and r["holding_balanced"] for r in runs), runs
     assert all(1.0 <= r["holding_force_N"] < 10.0 for r in runs)  # at least the grip, far under a hand's strength
+    assert all(0.0 <= r["settle_drift_m"] < 0.05 for r in runs)
     heavy = replace(cell.obj, mass_kg=40 * cell.obj.mass_kg)
     r = lift_test(cell.hand, heavy, cell.T, cell.ctx.boxes, b.hand_q[0], cell.obj.friction_mu)
     assert r["holding_balanced"] and r["holding_force_N"] > 2 * runs[0]["holding_force_N"]
     r = lift_test(cell.hand, cell.obj, cell.T, cell.ctx.boxes, b.hand_q[0], cell.obj.friction_mu, open_fingers=True)
     assert not r["held"] and r["holding_force_N"] == runs[0]["holding_force_N"]
+    assert r["settle_drift_m"] > runs[0]["settle_drift_m"] + 0.01  # opened fingers leave their contacts
 
 
 def test_plan_lift_lifts_a_dataset_cell_and_refuses_an_unknown_one_in_one_line(foam_brick_grasps, tmp_path, capsys):
