@@ -263,10 +263,14 @@ def _lift(args) -> int:
 
     params = resolve_params(args.params, args.profile)
     rows = lift_cells(params, args.dataset, args.cell, args.grasps)
-    print(f"{'cell':>48}  {'kg':>5}  {'held':>6}  {'balanced':>8}  holding force N (min / median / max)")
+    grips = " / ".join(rows[0]["held_by_squeeze"]) if rows else ""
+    print(f"{'cell':>48}  {'kg':>5}  {'held':>6}  held by grip ({grips} rad)  {'balanced':>8}  "
+          "holding force N (min / median / max)")
     for r in rows:
         f = " / ".join(f"{v:.1f}" for v in r["holding_force_N"]) if r["holding_force_N"] else "-"
-        print(f"{r['cell']:>48}  {r['mass_kg']:>5.3f}  {r['held']:>2} / {r['lifted']:<2}  {r['balanced']:>8}  {f}")
+        by = " / ".join(str(v) for v in r["held_by_squeeze"].values())
+        print(f"{r['cell']:>48}  {r['mass_kg']:>5.3f}  {r['held']:>2} / {r['lifted']:<2}  {by:>24}  "
+              f"{r['balanced']:>8}  {f}")
     if args.out:
         from plan.dataset_lift import render_lift
 

@@ -29,6 +29,8 @@ def lift_cell(shards_dir: Path, key: str, n: int, params: dict, cfg: LiftConfig)
     force = [r["holding_force_N"] for r in rows if r["holding_balanced"]]
     return {"cell": key, "object": b.object_id, "context": b.context_id, "mass_kg": round(float(cell.obj.mass_kg), 4),
             "lifted": len(rows), "held": sum(r["held"] for r in rows),
+            "held_by_squeeze": {f"{lv:g}": sum(r["by_squeeze"][j]["held"] for r in rows)
+                                for j, lv in enumerate(cfg.squeeze_levels_rad)},
             "balanced": len(force),
             "holding_force_N": [round(float(np.min(force)), 2), round(float(np.median(force)), 2),
                                 round(float(np.max(force)), 2)] if force else None,

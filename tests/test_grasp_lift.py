@@ -56,6 +56,8 @@ def test_plan_lift_lifts_a_dataset_cell_and_refuses_an_unknown_one_in_one_line(f
     assert (tmp_path / "lift.png").stat().st_size > 5000  # the picture beside it
     assert c["cell"] == key and c["lifted"] == 3 and c["balanced"] == 3
     assert c["held"] == sum(g["held"] for g in c["grasps"]) and [g["grasp"] for g in c["grasps"]] == [0, 2, 5]
+    assert list(c["held_by_squeeze"]) == ["0.1", "0.25", "0.4"] and max(c["held_by_squeeze"].values()) <= c["held"]
+    assert all(g["held"] == any(r["held"] for r in g["by_squeeze"]) for g in c["grasps"])
     assert c["holding_force_N"][0] <= c["holding_force_N"][1] <= c["holding_force_N"][2] < 10.0
     capsys.readouterr()
     rc = main(["plan-lift", "--dataset", str(tmp_path / "ds"), "--cell", "no_such__table__s1.000-1.000-1.000",
