@@ -1,7 +1,7 @@
-"""How far the grasp-and-lift test can be trusted: it run on the dataset's own certified grasps
-(``pregrasp plan-lift``). A grasp the certification passed and the lift drops says as much
-about the lift's finger controller, or about how much force the grasp asks of a hand, as about
-the planner; this puts figures on both per (object, context, scale) cell."""
+"""How far the grasp-and-lift test can be trusted: the test run on the dataset's own certified
+grasps (``pregrasp plan-lift``). A grasp the certification passed and the lift drops says as
+much about the grip, or about how much force the grasp asks of a hand, as about the planner;
+this puts figures on both per (object, context, scale) cell."""
 
 from __future__ import annotations
 
@@ -34,7 +34,8 @@ def lift_cell(shards_dir: Path, key: str, n: int, params: dict, cfg: LiftConfig)
             "balanced": len(force),
             "holding_force_N": [round(float(np.min(force)), 2), round(float(np.median(force)), 2),
                                 round(float(np.max(force)), 2)] if force else None,
-            "median_slip_m": round(float(np.median([r["slip_m"] for r in rows])), 4), "grasps": rows}
+            "median_slip_m": round(float(np.median([r["slip_m"] for r in rows])), 4) if rows else None,
+            "grasps": rows}
 
 
 def lift_cells(params: dict, dataset_dir: str | Path, keys: list[str], n: int, progress: bool = True) -> list[dict]:

@@ -13,16 +13,17 @@ the sugar box 5, 0.25 rad 7 and 8, 0.4 rad 4 and 10.
 Every result also carries a static figure: ``holding_force_N``, the largest fingertip force the
 touching fingers need to hold the object's weight at the grasp (friction pyramids at the scene's
 mu, each finger pressing ``grip_N`` at least; :mod:`pregrasp.feasibility.holding_forces`), and
-``holding_balanced``, whether any forces do (else the figure is None). Section 3's test bounds no force (wrench closure
-scales), so a certified grasp may need more than a hand has: on the dataset's own certified
-grasps (ten a cell, ``pregrasp plan-lift``) the foam brick (28 g) needs 3.3-3.9 N, the sugar box
-(0.51 kg) 6.3-25 N, the 30 x 22 x 7 cm box (0.6 kg) held over a table edge 27-104 N, the 1 kg
-board held by its overhang 61-775 N; 7 of the cracker box's 10 no forces balance at all (a
-thumb on a rounded edge, where the normal turns within a millimetre).
+``holding_balanced``, whether any forces do (else the figure is None). Section 3's test bounds
+no force (wrench closure scales), so a certified grasp may need more than a hand has: on the
+dataset's own certified grasps (ten a cell, ``pregrasp plan-lift``) the foam brick (28 g) needs
+3.3-3.9 N, the sugar box (0.51 kg) 6.3-25 N, the 30 x 22 x 7 cm box (0.6 kg) held over a table
+edge 27-104 N, the 1 kg board held by its overhang 61-775 N; for 7 of the cracker box's 10 no
+forces balance at all (a thumb on a rounded edge, where the normal turns within a millimetre).
+The grip a grasp needs grows with it; none needing 45 N or more held at any grip.
 
-The fingers' contacts move while they close: on the sanity sugar box (seed 0, 0.25 rad) the thumb slid
-2 cm up the box to oppose the index and the little finger came off, and the grasp held with 16 N
-at the thumb where the certified contacts need 54 N. So ``held`` judges the grasp the fingers
+The fingers' contacts move while they close: on the sanity sugar box (seed 0, 0.25 rad) the
+thumb slid 2 cm up the box to oppose the index and the little finger came off, and the grasp
+held with 16 N at the thumb where the certified contacts need 54 N. So ``held`` judges the grasp the fingers
 settle into, ``holding_force_N`` the certified one; ``settle_drift_m`` says how far apart they are
 (the largest distance, object frame, between a touching fingertip after the closing and its
 contact at the grasp). A controller that applies the certified contacts' holding forces as
