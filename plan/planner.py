@@ -435,6 +435,7 @@ def _plan_scene(scene, models: Models, params: dict, seed: int, progress, rw: Ro
     t_motion = time.perf_counter()
     result.motion = hand_motion(scene, chosen, pc, tip_cfg.radius_m)
     t_motion = time.perf_counter() - t_motion
+    t_lift = time.perf_counter()
     if chosen is not None and chosen.hand_q is not None and pc.get("lift", True):
         from plan.grasp_lift import LiftConfig, lift_test
         from pregrasp.hand.hand_model import load_hand
@@ -447,9 +448,10 @@ def _plan_scene(scene, models: Models, params: dict, seed: int, progress, rw: Ro
         result.lift = lift_test(load_hand(), scene.obj, chosen.rollout.final_pose, scene.boxes, q,
                                 float(scene.manifest.friction_mu), LiftConfig.from_dict(pc.get("lift_test")))
         result.lift["hand_q_source"] = src
+    t_lift = time.perf_counter() - t_lift
     result.wall_time_s = time.perf_counter() - t0
     result.timings_s = {"graph": round(t_graph, 3), "mppi": round(t_mppi, 3), "completion": round(t_complete, 3),
-                        "replay": round(t_replay, 3), "motion": round(t_motion, 3)}
+                        "replay": round(t_replay, 3), "motion": round(t_motion, 3), "lift": round(t_lift, 3)}
     return result
 
 
