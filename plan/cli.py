@@ -98,6 +98,13 @@ def _plan(args) -> int:
         print(f"  hand motion ({mo['order']}): {mo['frames']} frames, "
               f"max tip error {mo['max_tip_error_m'] * 1e3:.1f} mm, loosened {mo['loosened_frames']}, "
               f"failed {mo['failed_frames']}, {mo['wall_s']} s")
+    lf = m.get("lift")
+    if lf:
+        f = lf["holding_force_N"]
+        need = "no forces balance" if f is None else f"needs {f:.1f} N a fingertip"
+        how = f"at the {lf['squeeze_rad']:g} rad grip" if lf["held"] else f"at every grip (slip {lf['slip_m']:.3f} m)"
+        print(f"  grasp-and-lift: {'held' if lf['held'] else 'dropped'} {how}; the certified grasp {need} "
+              "to hold the weight")
     return 0
 
 
