@@ -264,12 +264,15 @@ def _triangles(args) -> int:
 
 
 def _lift(args) -> int:
-    from plan.dataset_lift import lift_cells
+    from plan.dataset_lift import dataset_cells, lift_cells
+    from pregrasp.errors import PregraspError
     from pregrasp.io.atomic_write import write_json
     from pregrasp.params import resolve_params
 
+    if not args.cell and not args.object:
+        raise PregraspError("name the cells to lift: --cell KEY or --object ID (repeat for several)", field="--cell")
     params = resolve_params(args.params, args.profile)
-    rows = lift_cells(params, args.dataset, args.cell, args.grasps)
+    rows = lift_cells(params, args.dataset, dataset_cells(args.dataset, args.cell, args.object), args.grasps)
     grips = " / ".join(rows[0]["held_by_squeeze"]) if rows else ""
     print(f"{'cell':>48}  {'kg':>5}  {'held':>6}  held by grip ({grips} rad)  {'balanced':>8}  "
           "holding force N (min / median / max)")
@@ -369,8 +372,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     lf = sub.add_parser("plan-lift", help="the grasp-and-lift test on the dataset's own certified grasps: how far "
                                           "its verdicts can be trusted, and the fingertip force each grasp needs "
                                           "to hold its object's weight")
-    lf.add_argument("--cell", action="append", required=True,
+    lf.add_argument("--cell", action="append", default=None,
                     help="a dataset cell, e.g. 003_cracker_box__table__s1.000-1.000-1.000 (repeat for several)")
+    lf.add_argument("--object", action="append", default=None,
+                    help="every cell of this object in the dataset, e.g. after adding it (repeat for several)")
     lf.add_argument("--grasps", type=int, default=10, help="grasps per cell, evenly spread over its shard")
     lf.add_argument("--out", default=None, help="a .json with the figures and one row per grasp, and a .png beside it")
     lf.add_argument("--params", default="params.yaml")

@@ -38,17 +38,33 @@ def lift_cell(shards_dir: Path, key: str, n: int, params: dict, cfg: LiftConfig)
             "grasps": rows}
 
 
-def lift_cells(params: dict, dataset_dir: str | Path, keys: list[str], n: int, progress: bool = True) -> list[dict]:
-    """:func:`lift_cell` for each cell key of the dataset at ``dataset_dir``, with ``plan.lift_test``."""
-    from tqdm import tqdm
-
+def dataset_cells(dataset_dir: str | Path, cells: list[str] | None = None, objects: list[str] | None = None
+                  ) -> list[str]:
+    """The cell keys ``cells`` of the dataset at ``dataset_dir`` followed by every cell of each of
+    ``objects`` (in key order), each once; UnknownNameError (listing what the dataset holds) for
+    a name it does not hold."""
     from pregrasp.errors import UnknownNameError
 
     shards = Path(dataset_dir) / "shards"
     have = sorted(q.name[:-len(".json")] for q in shards.glob("*.json") if not q.name.endswith(".timing.json"))
-    for k in keys:  # every name checked before any work
+    for k in cells or []:
         if k not in have:
             raise UnknownNameError("dataset cell", k, have, path=shards, field="--cell")
+    out = list(cells or [])
+    owners = sorted({k.split("__")[0] for k in have})
+    for o in objects or []:
+        if o not in owners:
+            raise UnknownNameError("dataset object", o, owners, path=shards, field="--object")
+        out += [k for k in have if k.split("__")[0] == o]
+    return list(dict.fromkeys(out))
+
+
+def lift_cells(params: dict, dataset_dir: str | Path, keys: list[str], n: int, progress: bool = True) -> list[dict]:
+    """:func:`lift_cell` for each cell key of the dataset at ``dataset_dir``, with ``plan.lift_test``."""
+    from tqdm import tqdm
+
+    keys = dataset_cells(dataset_dir, keys)  # every name checked before any work
+    shards = Path(dataset_dir) / "shards"
     cfg = LiftConfig.from_dict((params.get("plan") or {}).get("lift_test"))
     return [lift_cell(shards, k, n, params, cfg) for k in tqdm(keys, desc="lift", disable=not progress)]
 
