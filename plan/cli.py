@@ -271,6 +271,8 @@ def _lift(args) -> int:
 
     if not args.cell and not args.object:
         raise PregraspError("name the cells to lift: --cell KEY or --object ID (repeat for several)", field="--cell")
+    if args.grasps < 1:
+        raise PregraspError(f"expected at least 1 grasp per cell, got {args.grasps}", field="--grasps")
     params = resolve_params(args.params, args.profile)
     rows = lift_cells(params, args.dataset, dataset_cells(args.dataset, args.cell, args.object), args.grasps)
     grips = " / ".join(rows[0]["held_by_squeeze"]) if rows else ""

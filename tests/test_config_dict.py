@@ -63,3 +63,12 @@ def test_every_config_of_the_shipped_params_builds(profile):
     FingertipConfig.from_dict(pl["fingertip"]), CertificationConfig.from_dict(pl["certification"])
     ClosurePriorConfig.from_dict(pl["closure_prior"]), LiftConfig.from_dict(pl.get("lift_test"))
 
+
+def test_the_lift_s_grips_are_checked_naming_the_field():
+    from plan.grasp_lift import LiftConfig
+    from pregrasp.errors import ManifestError
+
+    assert LiftConfig.from_dict({"squeeze_levels_rad": [0.2]}).squeeze_levels_rad == (0.2,)
+    for bad in ([], [0.0], [2.0], ["tight"]):
+        with pytest.raises(ManifestError, match="plan.lift_test.squeeze_levels_rad"):
+            LiftConfig.from_dict({"squeeze_levels_rad": bad})

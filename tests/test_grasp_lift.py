@@ -70,6 +70,8 @@ def test_plan_lift_lifts_a_dataset_cell_and_refuses_an_unknown_one_in_one_line(f
     assert rc == 2 and "unknown dataset object '061_apple'" in err and "061_foam_brick" in err
     assert main(["plan-lift", "--dataset", str(tmp_path / "ds"), "--profile", "smoke"]) == 2
     assert "--cell KEY or --object ID" in capsys.readouterr().err
+    assert main(["plan-lift", "--dataset", str(tmp_path / "ds"), "--cell", key, "--grasps", "0"]) == 2
+    assert "--grasps" in capsys.readouterr().err
     from plan.dataset_lift import dataset_cells
 
     assert dataset_cells(tmp_path / "ds", [key], ["061_foam_brick"]) == [key]  # each cell once
