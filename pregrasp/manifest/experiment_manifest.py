@@ -34,9 +34,9 @@ from __future__ import annotations
 import re
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, ValidationInfo, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
-from pregrasp.manifest.strict_model import StrictModel, id_is_file_stem
+from pregrasp.manifest.strict_model import FileManifest, StrictModel
 
 CELL_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 
@@ -97,7 +97,7 @@ class Cell(StrictModel):
         return {**self.plan, **out}
 
 
-class ExperimentManifest(StrictModel):
+class ExperimentManifest(FileManifest):
     """One experiment (paper table): cells x seeds of plan runs."""
 
     id: str = Field(description="Experiment name; must equal the file name stem.")
@@ -107,11 +107,6 @@ class ExperimentManifest(StrictModel):
     budget_paths: int | None = Field(None, ge=1, description="Paths tried per run; default: plan.budget_paths.")
     cells: list[Cell] = Field(min_length=1)
     note: str = ""
-
-    @field_validator("id")
-    @classmethod
-    def _id_ok(cls, v, info: ValidationInfo):
-        return id_is_file_stem(v, info)
 
     @field_validator("seeds")
     @classmethod

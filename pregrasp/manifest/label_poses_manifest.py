@@ -17,14 +17,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import Field, ValidationInfo, field_validator
+from pydantic import Field, field_validator
 
 from pregrasp.errors import UnknownNameError
 from pregrasp.io.yaml_file import load_model
 from pregrasp.manifest.experiment_manifest import CELL_PATTERN, Vec3
 from pregrasp.manifest.named_file import named_yaml
 from pregrasp.manifest.scenario_registry import scenario_names
-from pregrasp.manifest.strict_model import StrictModel, id_is_file_stem
+from pregrasp.manifest.strict_model import FileManifest, StrictModel
 from pregrasp.paths import manifests_root
 
 
@@ -45,18 +45,13 @@ class LabelPose(StrictModel):
         return v
 
 
-class LabelPosesManifest(StrictModel):
+class LabelPosesManifest(FileManifest):
     """Scenes x poses to label."""
 
     id: str = Field(description="Must equal the file name stem.")
     scenarios: list[str] = Field(min_length=1, description="Scenario manifest ids.")
     poses: list[LabelPose] = Field(min_length=1)
     note: str = ""
-
-    @field_validator("id")
-    @classmethod
-    def _id_ok(cls, v, info: ValidationInfo):
-        return id_is_file_stem(v, info)
 
     @field_validator("poses")
     @classmethod

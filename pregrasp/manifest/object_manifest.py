@@ -27,7 +27,7 @@ from pydantic import (
     model_validator,
 )
 
-from pregrasp.manifest.strict_model import StrictModel, id_is_file_stem
+from pregrasp.manifest.strict_model import FileManifest, StrictModel
 
 ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]*$")
 
@@ -111,7 +111,7 @@ MeshSource = Annotated[
 ]
 
 
-class ObjectManifest(StrictModel):
+class ObjectManifest(FileManifest):
     """One graspable object."""
 
     id: str = Field(description="Unique object id; must equal the manifest file's stem.")
@@ -125,10 +125,10 @@ class ObjectManifest(StrictModel):
 
     @field_validator("id")
     @classmethod
-    def _id_ok(cls, v, info: ValidationInfo):
+    def _id_ok(cls, v):
         if not ID_PATTERN.match(v):
             raise ValueError("id may hold only letters, digits, '_' and '-'")
-        return id_is_file_stem(v, info)
+        return v
 
     @property
     def is_procedural(self) -> bool:
