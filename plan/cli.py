@@ -264,7 +264,7 @@ def _triangles(args) -> int:
 
 
 def _lift(args) -> int:
-    from plan.dataset_lift import dataset_cells, lift_cells
+    from plan.dataset_lift import lift_cells
     from pregrasp.errors import PregraspError
     from pregrasp.io.atomic_write import write_json
     from pregrasp.params import resolve_params
@@ -274,7 +274,7 @@ def _lift(args) -> int:
     if args.grasps < 1:
         raise PregraspError(f"expected at least 1 grasp per cell, got {args.grasps}", field="--grasps")
     params = resolve_params(args.params, args.profile)
-    rows = lift_cells(params, args.dataset, dataset_cells(args.dataset, args.cell, args.object), args.grasps)
+    rows = lift_cells(params, args.dataset, args.cell, args.grasps, args.object)
     grips = " / ".join(rows[0]["held_by_squeeze"]) if rows else ""
     print(f"{'cell':>48}  {'kg':>5}  {'held':>6}  held by grip ({grips} rad)  {'balanced':>8}  "
           "holding force N (min / median / max)")

@@ -40,31 +40,36 @@ def lift_cell(shards_dir: Path, key: str, n: int, params: dict, cfg: LiftConfig)
 
 def dataset_cells(dataset_dir: str | Path, cells: list[str] | None = None, objects: list[str] | None = None
                   ) -> list[str]:
-    """The cell keys ``cells`` of the dataset at ``dataset_dir`` followed by every cell of each of
-    ``objects`` (in key order), each once; UnknownNameError (listing what the dataset holds) for
-    a name it does not hold."""
+    """The cell keys ``cells`` of the dataset at ``dataset_dir`` (those its ``dataset.json`` lists)
+    followed by every cell of each of ``objects`` (in key order), each once; UnknownNameError
+    (listing what the dataset holds) for a name it does not hold."""
+    from datagen.dataset import MANIFEST_NAME, read_dataset_manifest
     from pregrasp.errors import UnknownNameError
 
-    shards = Path(dataset_dir) / "shards"
-    have = sorted(q.name[:-len(".json")] for q in shards.glob("*.json") if not q.name.endswith(".timing.json"))
+    where = Path(dataset_dir) / MANIFEST_NAME
+    have = sorted(row["cell_key"] for row in read_dataset_manifest(dataset_dir)["cells"])
     for k in cells or []:
         if k not in have:
-            raise UnknownNameError("dataset cell", k, have, path=shards, field="--cell")
+            raise UnknownNameError("dataset cell", k, have, path=where, field="--cell")
     out = list(cells or [])
     owners = sorted({k.split("__")[0] for k in have})
     for o in objects or []:
         if o not in owners:
-            raise UnknownNameError("dataset object", o, owners, path=shards, field="--object")
+            raise UnknownNameError("dataset object", o, owners, path=where, field="--object")
         out += [k for k in have if k.split("__")[0] == o]
     return list(dict.fromkeys(out))
 
 
-def lift_cells(params: dict, dataset_dir: str | Path, keys: list[str], n: int, progress: bool = True) -> list[dict]:
-    """:func:`lift_cell` for each cell key of the dataset at ``dataset_dir``, with ``plan.lift_test``."""
+def lift_cells(params: dict, dataset_dir: str | Path, keys: list[str] | None, n: int,
+               objects: list[str] | None = None, progress: bool = True) -> list[dict]:
+    """:func:`lift_cell` for the cells :func:`dataset_cells` names (``keys``, then every cell of
+    ``objects``) of the dataset at ``dataset_dir``, with ``plan.lift_test``."""
     from tqdm import tqdm
 
-    keys = dataset_cells(dataset_dir, keys)  # every name checked before any work
-    shards = Path(dataset_dir) / "shards"
+    from datagen.dataset import SHARDS_DIR
+
+    keys = dataset_cells(dataset_dir, keys, objects)  # every name checked before any work
+    shards = Path(dataset_dir) / SHARDS_DIR
     cfg = LiftConfig.from_dict((params.get("plan") or {}).get("lift_test"))
     return [lift_cell(shards, k, n, params, cfg) for k in tqdm(keys, desc="lift", disable=not progress)]
 

@@ -42,12 +42,17 @@ def test_every_lift_reports_the_force_its_certified_contacts_need(foam_brick_gra
 def test_plan_lift_lifts_a_dataset_cell_and_refuses_an_unknown_one_in_one_line(foam_brick_grasps, tmp_path, capsys):
     import json
 
+    from datagen.dataset import dataset_manifest, write_dataset_manifest
     from datagen.shard_io import write_shard
     from pregrasp.cli.main import main
+    from pregrasp.params import resolve_params
 
     cell, b = foam_brick_grasps
-    write_shard(tmp_path / "ds" / "shards", b, seed=0, params_hash="test")
+    meta = write_shard(tmp_path / "ds" / "shards", b, seed=0, params_hash="test")
     key = "061_foam_brick__table__s1.000-1.000-1.000"
+    write_dataset_manifest(tmp_path / "ds", dataset_manifest([meta], planned=[key], failed={},
+                                                             params=resolve_params("params.yaml", "smoke"),
+                                                             params_hash="test", hand_urdf="hand.urdf"))
     out = tmp_path / "lift.json"
     rc = main(["plan-lift", "--dataset", str(tmp_path / "ds"), "--cell", key, "--grasps", "3", "--out", str(out),
                "--profile", "smoke"])

@@ -39,7 +39,12 @@ def normalized_lever_arms(points: np.ndarray) -> np.ndarray:
 
 def grasp_matrix(points: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
     """(B, 6, 3n) map from stacked contact forces to the net (force, normalized torque)."""
-    r = normalized_lever_arms(points)
+    return wrench_map(normalized_lever_arms(points))
+
+
+def wrench_map(r: np.ndarray) -> np.ndarray:
+    """(B, 6, 3n) map from stacked contact forces to the net (force, torque) for lever arms
+    ``r`` (B, n, 3) from the torques' reference point (scaled as the caller wants them)."""
     B, n, _ = r.shape
     G = np.zeros((B, 6, 3 * n))
     for i in range(n):

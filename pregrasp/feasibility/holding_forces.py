@@ -15,7 +15,8 @@ with torques about the centre of mass ``c`` divided by the contacts' largest dis
 it (one scale for forces and torques, as in :mod:`pregrasp.feasibility.grasp_matrix`), and
 ``w = (w_f, w_t)`` the external wrench (weight: a pure force about ``c``). ``eps`` picks the
 least squeezing among the forces that balance. One proxsuite solve (a 3n-variable QP; one grasp
-per call, so the library's per-call overhead does not matter here, unlike the batched test).
+per call, so the library's per-call overhead does not matter here, unlike the batched test), set
+up as Section 3's reference QP (:func:`pregrasp.feasibility.wrench_qp.solve_cone_qp`).
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pregrasp.feasibility.grasp_matrix import tangent_basis
+from pregrasp.feasibility.grasp_matrix import wrench_map
+from pregrasp.feasibility.wrench_qp import friction_constraints, solve_cone_qp
 
 
 @dataclass(frozen=True)
@@ -43,41 +45,18 @@ def holding_forces(points: np.ndarray, normals: np.ndarray, center_of_mass: np.n
     """Forces for contacts ``points`` (n, 3) with outward unit ``normals`` (n, 3), object frame,
     metres, holding the object against the external force ``load_N`` (3,) (object frame, newtons)
     acting at ``center_of_mass`` (3,)."""
-    from proxsuite import proxqp
-
     p = np.asarray(points, float).reshape(-1, 3)
     nrm = np.asarray(normals, float).reshape(p.shape)
     nrm = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
     n = len(p)
     r = p - np.asarray(center_of_mass, float)
     L = max(float(np.linalg.norm(r, axis=1).max()), 1e-3)
-    G = np.zeros((6, 3 * n))
-    for i in range(n):
-        G[:3, 3 * i:3 * i + 3] = np.eye(3)
-        x, y, z = r[i] / L
-        G[3:, 3 * i:3 * i + 3] = [[0, -z, y], [z, 0, -x], [-y, x, 0]]
+    G = wrench_map((r / L)[None])[0]
     w = np.concatenate([np.asarray(load_N, float), np.zeros(3)])
-    t1, t2 = tangent_basis(nrm)
-    C = np.zeros((5 * n, 3 * n))
-    for i in range(n):
-        s = slice(3 * i, 3 * i + 3)
-        C[5 * i, s] = nrm[i]
-        for k, t in enumerate((t1[i], -t1[i], t2[i], -t2[i])):
-            C[5 * i + 1 + k, s] = t + mu * nrm[i]
     u = np.zeros(5 * n)
     u[0::5] = -f_min_N
     H = 2.0 * (G.T @ G + regularization * np.eye(3 * n))
-    g = 2.0 * G.T @ w
-    qp = proxqp.dense.QP(3 * n, 0, 5 * n)
-    qp.settings.eps_abs = 1e-10
-    qp.settings.eps_rel = 0.0
-    qp.settings.max_iter = 5000
-    qp.settings.verbose = False
-    qp.settings.eps_primal_inf = 1e-12  # always satisfiable (push along the normals); see wrench_qp
-    qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
-    qp.init(H, g, None, None, C, np.full(5 * n, -1e20), u)
-    qp.solve((-f_min_N * nrm).ravel(), None, np.zeros(5 * n))
-    f = np.asarray(qp.results.x, float)
+    f = solve_cone_qp(H, 2.0 * G.T @ w, friction_constraints(nrm, mu), u, (-f_min_N * nrm).ravel(), max_iter=5000)
     resid = float(np.linalg.norm(G @ f + w)) / max(float(np.linalg.norm(load_N)), 1e-9)
     return HoldingForces(f.reshape(n, 3), resid, bool(resid <= tol))
 

@@ -29,7 +29,7 @@ class WrenchResult:
     margin: np.ndarray | None = None  # (B,) dimensionless wrench margin n t* (batched solver only)
 
 
-def _constraints(normals: np.ndarray, mu: float) -> np.ndarray:
+def friction_constraints(normals: np.ndarray, mu: float) -> np.ndarray:
     """(5n, 3n) inequality rows C with C f <= u."""
     n = normals.shape[0]
     t1, t2 = tangent_basis(normals)
@@ -42,10 +42,30 @@ def _constraints(normals: np.ndarray, mu: float) -> np.ndarray:
     return C
 
 
-def wrench_closure_qp(points: np.ndarray, normals: np.ndarray, cfg: WrenchConfig = WrenchConfig()) -> WrenchResult:
-    """Solve the QP for each grasp in turn. ``points``, ``normals``: (B, n, 3) or (n, 3)."""
+def solve_cone_qp(H: np.ndarray, g: np.ndarray, C: np.ndarray, u: np.ndarray, x0: np.ndarray,
+                  max_iter: int) -> np.ndarray:
+    """``argmin 1/2 x'Hx + g'x  s.t.  C x <= u`` by proxsuite, started from ``x0`` (forces pushing
+    along each inward normal, which satisfy the constraints)."""
     from proxsuite import proxqp
 
+    m, k = C.shape
+    qp = proxqp.dense.QP(k, 0, m)
+    qp.settings.eps_abs = 1e-10
+    qp.settings.eps_rel = 0.0
+    qp.settings.max_iter = max_iter
+    qp.settings.verbose = False
+    # The constraints are always satisfiable (push along each inward normal), so primal
+    # infeasibility is impossible; proxsuite's default detection threshold misfires on
+    # degenerate (coplanar) grasps, so it is tightened and the solver starts from that point.
+    qp.settings.eps_primal_inf = 1e-12
+    qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
+    qp.init(H, g, None, None, C, np.full(m, -1e20), u)
+    qp.solve(x0, None, np.zeros(m))
+    return np.asarray(qp.results.x)
+
+
+def wrench_closure_qp(points: np.ndarray, normals: np.ndarray, cfg: WrenchConfig = WrenchConfig()) -> WrenchResult:
+    """Solve the QP for each grasp in turn. ``points``, ``normals``: (B, n, 3) or (n, 3)."""
     points = np.asarray(points, float).reshape(-1, *np.shape(points)[-2:])
     normals = np.asarray(normals, float).reshape(points.shape)
     normals = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
@@ -56,23 +76,10 @@ def wrench_closure_qp(points: np.ndarray, normals: np.ndarray, cfg: WrenchConfig
     forces = np.zeros((B, n, 3))
     for b in range(B):
         H = 2.0 * G[b].T @ G[b]
-        C = _constraints(normals[b], cfg.mu)
+        C = friction_constraints(normals[b], cfg.mu)
         u = np.zeros(5 * n)
         u[0::5] = -cfg.f_min_N
-        lo = np.full(5 * n, -1e20)
-        qp = proxqp.dense.QP(3 * n, 0, 5 * n)
-        qp.settings.eps_abs = 1e-10
-        qp.settings.eps_rel = 0.0
-        qp.settings.max_iter = 2000
-        qp.settings.verbose = False
-        # The constraints are always satisfiable (push along each inward normal), so primal
-        # infeasibility is impossible; proxsuite's default detection threshold misfires on
-        # degenerate (coplanar) grasps, so it is tightened and the solver starts from that point.
-        qp.settings.eps_primal_inf = 1e-12
-        qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
-        qp.init(H, np.zeros(3 * n), None, None, C, lo, u)
-        qp.solve((-cfg.f_min_N * normals[b]).ravel(), None, np.zeros(5 * n))
-        f = np.asarray(qp.results.x)
+        f = solve_cone_qp(H, np.zeros(3 * n), C, u, (-cfg.f_min_N * normals[b]).ravel(), max_iter=2000)
         violation = max(0.0, float((C @ f - u).max()))
         resid = float(np.linalg.norm(G[b] @ f)) / cfg.f_min_N
         forces[b] = f.reshape(n, 3)
