@@ -18,10 +18,18 @@ from pathlib import Path
 
 import numpy as np
 
-from plan.planner import Models, PathOutcome, PlanResult, complete_in_scene, graph_tip_radius, scene_graph, scene_score
+from plan.planner import (
+    Models,
+    PathOutcome,
+    PlanResult,
+    complete_in_scene,
+    completion_fields,
+    graph_tip_radius,
+    scene_graph,
+    scene_score,
+)
 from plan.run_output import metrics_of
 from pregrasp.io.atomic_write import write_bytes, write_json
-from train.completion import contact_mask
 
 
 @dataclass(frozen=True)
@@ -53,14 +61,12 @@ def baseline_scene(scene, models: Models, params: dict, seed: int) -> PlanResult
     t_graph = time.perf_counter() - t0
     state = StaticContacts(final_pose=scene.object_pose.copy(), final_contacts=contacts,
                            final_active=np.array([True, True]))
-    mode, tips, feas, q, failures = complete_in_scene(scene, models, state, int(pc["completions"]), seed, params,
-                                                      int(pc["check_restarts"]))
+    fields = completion_fields(models, *complete_in_scene(scene, models, state, int(pc["completions"]), seed,
+                                                          params, int(pc["check_restarts"])))
     t_complete = time.perf_counter() - t0 - t_graph
-    r_suc = float(feas.mean())
-    out = PathOutcome(path=(k,), nodes=pair[None].copy(), path_score=float(g.s_c[k]), cost=0.0, r_suc=r_suc,
-                      final_mode=mode, rollout=state, completions=tips, feasible=feas, hand_q=q,
-                      wall_s=time.perf_counter() - t0, failures=failures,
-                      contacts=None if mode is None else contact_mask(models.cvae[mode]))
+    r_suc, q = fields["r_suc"], fields["hand_q"]
+    out = PathOutcome(path=(k,), nodes=pair[None].copy(), path_score=float(g.s_c[k]), cost=0.0, rollout=state,
+                      wall_s=time.perf_counter() - t0, **fields)
     result = PlanResult(scenario=scene.manifest.id, seed=seed, success=r_suc > 0, r_suc=r_suc, n_path=1,
                         outcomes=[out],
                         graph_stats={"triangles": len(tri), "nodes_all": len(tri) ** 2, "nodes_kept": len(g.nodes),

@@ -285,10 +285,9 @@ def completed_rollout(scene, models: Models, params: dict, sim: dict, seed: int,
     T = roll.final_pose
     place = k > 0 and sf is not None
     cell = scene_cell(scene, T, seed, params) if place else None  # the placement's checks share it
-    mode, tips, feas, q, failures = complete_in_scene(scene, models, roll, n, seed, params, restarts, cell)
-    out = {**sim, "r_suc": float(feas.mean()), "final_mode": mode, "completions": tips, "feasible": feas,
-           "hand_q": q, "failures": failures, "contacts": None if mode is None else contact_mask(models.cvae[mode])}
-    if feas.any() or not place:
+    out = {**sim, **completion_fields(models, *complete_in_scene(scene, models, roll, n, seed, params, restarts,
+                                                                 cell))}
+    if out["feasible"].any() or not place:
         return out
     from plan.final_placement import PLACEMENT_SEED_OFFSET, placement_candidates
     from plan.pose_probe import FALLBACK_REACH_M
@@ -298,15 +297,20 @@ def completed_rollout(scene, models: Models, params: dict, sim: dict, seed: int,
                                      np.random.default_rng(seed))
     r_sel = [float(complete_at(scene, models, c, a, T, n, seed + PLACEMENT_SEED_OFFSET * (j + 1), params, restarts,
                                cell)[2].mean()) for j, (c, a) in enumerate(zip(conds, on))]
-    log = {"own_failures": failures, "candidates": [{"thumb": on_[0], "index": on_[1], "r_select": round(r, 6)}
+    log = {"own_failures": out["failures"], "candidates": [{"thumb": on_[0], "index": on_[1], "r_select": round(r, 6)}
                                                     for on_, r in zip(on.tolist(), r_sel)]}
     if not r_sel or max(r_sel) <= 0:
         return {**out, "placement": log}
     j = int(np.argmax(r_sel))  # the first (best-scored) of the best; the report's draw is a fresh one
-    mode, tips, feas, q, failures = complete_at(scene, models, conds[j], on[j], T, n, seed, params, restarts, cell)
     log.update(chosen=j, contacts=np.round(conds[j], 5).tolist())
-    return {**out, "r_suc": float(feas.mean()), "final_mode": mode, "completions": tips, "feasible": feas,
-            "hand_q": q, "failures": failures, "contacts": contact_mask(models.cvae[mode]), "placement": log}
+    return {**out, **completion_fields(models, *complete_at(scene, models, conds[j], on[j], T, n, seed, params,
+                                                            restarts, cell)), "placement": log}
+
+
+def completion_fields(models: Models, mode, tips, feas, q, failures) -> dict:
+    """The PathOutcome fields of one :func:`complete_at` draw."""
+    return {"r_suc": float(feas.mean()), "final_mode": mode, "completions": tips, "feasible": feas, "hand_q": q,
+            "failures": failures, "contacts": None if mode is None else contact_mask(models.cvae[mode])}
 
 
 def best_verified(scene, models: Models, params: dict, elite: list, seed: int, new_sim, ccfg, sf=None) -> dict:
