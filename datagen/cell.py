@@ -25,7 +25,12 @@ from pregrasp.manifest.object_registry import ObjectRegistry
 SURFACE_SAMPLES = 8192
 """Dense surface samples that contacts are chosen from."""
 MIN_CONTACT_SPACING_M = 0.012
-"""Two fingertips' contacts closer than this are one contact, not two."""
+"""Two fingertips' contacts closer than this are one contact, not two, unless they press from
+opposite sides (:data:`OPPOSED_COS`)."""
+OPPOSED_COS = -0.5
+"""Two contacts whose outward normals are more than 120 degrees apart press from opposite sides:
+a pinch across a part thinner than :data:`MIN_CONTACT_SPACING_M` (a 2 mm ruler held between
+thumb and index) is two contacts, one pad on each face."""
 MAX_PROJECTION_M = 0.04
 """A sampled fingertip farther than this from the surface does not make a seed candidate."""
 PALM_FACE_Y = -0.03
@@ -55,6 +60,16 @@ def pad_clear_of_boxes(points_w: np.ndarray, normals_w: np.ndarray, boxes, radiu
     return clear_of_boxes(points_w + radius * normals_w, boxes, radius * (1.0 - 1e-6))
 
 
+def crowded(contacts: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(...,) bool: some two of the contacts (..., m, 3) with outward normals (..., m, 3) lie
+    closer than :data:`MIN_CONTACT_SPACING_M` and do not press from opposite sides."""
+    c, n = np.asarray(contacts, float), np.asarray(normals, float)
+    gap = np.linalg.norm(c[..., :, None, :] - c[..., None, :, :], axis=-1)
+    opposed = np.einsum("...id,...jd->...ij", n, n) < OPPOSED_COS
+    near = (gap < MIN_CONTACT_SPACING_M) & ~opposed & ~np.eye(c.shape[-2], dtype=bool)
+    return near.any(axis=(-1, -2))
+
+
 def clear_of_boxes(points_w: np.ndarray, boxes, clearance: float) -> np.ndarray:
     """(N,) True where a world point is farther than ``clearance`` from every box."""
     ok = np.ones(len(points_w), bool)
@@ -69,12 +84,13 @@ class PreparedCell:
     """Everything about one cell that the certification steps share."""
 
     def __init__(self, object_id, context_id, scale, seed, params, manifests_root, *, geometry=None,
-                 contact_rule: str = "distance"):
+                 contact_rule: str | None = None):
         """``geometry``: a ready :class:`~datagen.contexts.ContextGeometry` (a planning scene)
         used instead of building ``context_id``'s. ``contact_rule``: which samples a pad may
-        press (:data:`CONTACT_RULES`; datagen keeps ``distance``, the rule its dataset was
-        certified with)."""
+        press (:data:`CONTACT_RULES`; None: ``datagen.contact_rule``, absent ``distance``, the
+        rule the paper profile's dataset was certified with)."""
         dg = params.get("datagen", {})
+        contact_rule = contact_rule or str(dg.get("contact_rule", "distance"))
         reg = ObjectRegistry(Path(manifests_root) if manifests_root else None)
         self.manifest = reg.get(object_id)
         self.obj = process_object(self.manifest, scale, ProcessingConfig.from_dict(params.get("processing")),
@@ -91,6 +107,7 @@ class PreparedCell:
         self.tree = cKDTree(self.pts)
         if contact_rule not in CONTACT_RULES:
             raise ValueError(f"contact_rule must be one of {CONTACT_RULES}, got {contact_rule!r}")
+        self.contact_rule = contact_rule  # the check's projection follows it (datagen.surface_projection.contact_rule)
         if contact_rule == "pad":
             self.clear_of_obstacles = pad_clear_of_boxes(self.to_world(self.pts), self.to_world(self.nrm, vec=True),
                                                          self.ctx.boxes, CONTACT_CLEARANCE_M)

@@ -7,7 +7,8 @@ triangle's outward normal as the contact normal. A grasp then passes when
 
 1. every contacting fingertip lands on a point clear of obstacles (a pad cannot press on a face
    lying on the table or flush against a wall) and no two contacts are closer than
-   ``MIN_CONTACT_SPACING_M``;
+   ``MIN_CONTACT_SPACING_M``, unless they press from opposite sides (a pinch across a thin part,
+   :func:`~datagen.cell.crowded`);
 2. the contacting fingers are in wrench closure (paper Section 3, batched simplex);
 3. some IK restart (palm facing the contacts from random directions, see
    :func:`~pregrasp.feasibility.hand_ik.initial_guesses`) puts every contacting fingertip within
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datagen.cell import MIN_CONTACT_SPACING_M, PreparedCell
+from datagen.cell import PreparedCell, crowded
 from datagen.surface_projection import projected_contacts
 from pregrasp.feasibility.hand_ik import (
     PALM_GRASP_POINT,
@@ -130,11 +131,8 @@ def check_grasps(cell: PreparedCell, fingertips_obj: np.ndarray, active: np.ndar
             reason[k] = "too_few_contacts"
         elif not clear[k, a].all():
             reason[k] = "occluded_contact"
-        else:
-            ca = c[k, a]
-            gap = np.linalg.norm(ca[:, None] - ca[None], axis=-1) + np.eye(len(ca))
-            if gap.min() < MIN_CONTACT_SPACING_M:
-                reason[k] = "spacing"
+        elif crowded(c[k, a], n[k, a]):
+            reason[k] = "spacing"
     # wrench closure of the contacting fingers, grouped by how many there are
     todo = np.flatnonzero(reason == "")
     if closure == "all":

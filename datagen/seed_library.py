@@ -29,7 +29,7 @@ import itertools
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from datagen.cell import MIN_CONTACT_SPACING_M, PreparedCell, clear_of_boxes
+from datagen.cell import PreparedCell, clear_of_boxes, crowded
 from datagen.seed_search import PALM_CLEARANCE_M, PALM_PROBES, distinct_approach
 from pregrasp.feasibility.hand_ik import palm_pose_to_wrist_q
 
@@ -150,8 +150,7 @@ def carry_grasps(cell: PreparedCell, target: np.ndarray, want_n: np.ndarray, pal
     idx = np.take_along_axis(near, first[..., None], -1)[..., 0]  # (k, 5)
     snapped = agree.any(-1).all(-1)
     c = cell.pts[idx]
-    spacing = np.linalg.norm(c[:, :, None] - c[:, None], axis=-1) + np.eye(5) * 1e3
-    snapped &= spacing.min(axis=(1, 2)) > MIN_CONTACT_SPACING_M
+    snapped &= ~crowded(c, cell.nrm[idx])
     R_w = cell.T[:3, :3] @ palm_R
     p_w = (c.mean(1) + palm_offset) @ cell.T[:3, :3].T + cell.T[:3, 3]
     probes = p_w[:, None] + np.einsum("kij,mj->kmi", R_w, PALM_PROBES)

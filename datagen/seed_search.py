@@ -24,6 +24,7 @@ from datagen.cell import (
     PALM_FACE_Y,
     PreparedCell,
     clear_of_boxes,
+    crowded,
 )
 from pregrasp.feasibility.hand_ik import PALM_GRASP_POINT, palm_pose_to_wrist_q, random_palm_rotations
 from pregrasp.hand.fingertip_kinematics import cross3
@@ -125,8 +126,7 @@ def _seed_candidates(cell: PreparedCell, k: int) -> tuple[np.ndarray, np.ndarray
     idx = nn[rows, first].reshape(k, 5)
     d = np.where(good.any(axis=1), dd[rows, first], np.inf).reshape(k, 5)
     c = cell.pts[idx]
-    spacing = np.linalg.norm(c[:, :, None] - c[:, None], axis=-1) + np.eye(5) * 1e3
-    ok = (d.max(1) < MAX_PROJECTION_M) & (spacing.min(axis=(1, 2)) > MIN_CONTACT_SPACING_M)
+    ok = (d.max(1) < MAX_PROJECTION_M) & ~crowded(c, cell.nrm[idx])
     cell.stats["seed_projection"] += int((~ok).sum())
     return idx[ok], q[ok], a[ok]
 

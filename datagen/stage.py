@@ -106,6 +106,10 @@ def _check_datagen(dg, path) -> None:
     objs = dg.get("objects", "all")
     if objs != "all" and (not isinstance(objs, list) or not objs or not all(isinstance(o, str) for o in objs)):
         raise bad("objects", f"expected 'all' or a non-empty list of object ids, got {objs!r}")
+    from datagen.cell import CONTACT_RULES
+
+    if dg.get("contact_rule", "distance") not in CONTACT_RULES:
+        raise bad("contact_rule", f"expected one of {', '.join(CONTACT_RULES)}, got {dg.get('contact_rule')!r}")
     lib = dg.get("seed_library")
     if lib is not None:
         if not isinstance(lib, dict):

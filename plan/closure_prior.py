@@ -40,7 +40,7 @@ from itertools import combinations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from datagen.cell import MIN_CONTACT_SPACING_M
+from datagen.cell import crowded
 from datagen.surface_projection import pressable
 from plan.force_closure_filter import not_in_force_closure
 from pregrasp.config_dict import config_from_dict
@@ -121,7 +121,7 @@ def _projected(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.nd
     a = np.flatnonzero(active)
     ca = c[:, a]
     gap = np.linalg.norm(ca[:, :, None] - ca[:, None], axis=-1) + np.eye(len(a)) * 1e9
-    ok_space = gap.reshape(len(flat), -1).min(1) >= MIN_CONTACT_SPACING_M
+    ok_space = ~crowded(ca, n[:, a])  # the check's spacing rule (a pinch across a thin part passes)
     ok_reach = np.ones(len(flat), bool)
     if reach is not None:
         ok_reach = (gap <= np.asarray(reach)[np.ix_(a, a)] + np.eye(len(a)) * 1e9).reshape(len(flat), -1).all(1)

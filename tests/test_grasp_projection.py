@@ -144,14 +144,17 @@ def test_the_check_and_the_completion_check_pass_the_projection_on(box_cells):
 
 def test_a_cell_judged_by_the_pad_rule_must_say_so():
     """A ruler lying on the table, its samples judged by the pad rule: projecting onto its mesh
-    needs the rule recorded on the cell (the planner's scene cells do), else a clear error
-    rather than a silent second rule."""
+    follows the rule the cell records (every cell records its own), and a cell whose record
+    names another rule than its samples were judged by is a clear error rather than a silent
+    second rule."""
     params = resolve_params(profile="smoke")
-    cell = PreparedCell("ruler", "table", (1.0, 1.0, 1.0), 0, params, None, contact_rule="pad")
-    q = cell.pts[:5] + 0.001 * cell.nrm[:5]
+    wrong = PreparedCell("ruler", "table", (1.0, 1.0, 1.0), 0, params, None, contact_rule="pad")
+    q = wrong.pts[:5] + 0.001 * wrong.nrm[:5]
+    wrong.contact_rule = "distance"
     with pytest.raises(ValueError, match="contact rule"):
-        project_to_mesh(cell, q)
-    cell.contact_rule = "pad"
+        project_to_mesh(wrong, q)
+    cell = PreparedCell("ruler", "table", (1.0, 1.0, 1.0), 0, params, None, contact_rule="pad")
+    assert cell.contact_rule == "pad"
     c, n, clear = project_to_mesh(cell, q)
     assert np.abs(c - cell.pts[:5]).max() < 1e-9 and np.array_equal(clear, cell.clear_of_obstacles[:5])
     assert cell.clear_of_obstacles.any()  # the pad rule lets a pad press its top face

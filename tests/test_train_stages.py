@@ -56,6 +56,47 @@ def cell_and_batch(hand):
     return PreparedCell("036_wood_block", "table", (1.0, 1.0, 1.0), 11, BASE, None), batch
 
 
+def test_fine_tuning_starts_from_the_given_generator_and_oversamples_the_focus(tmp_path, hand):
+    """``train.cvae.init_from``: at a zero learning rate the fine-tuned generator is the one it
+    started from, weight for weight (so the weights were loaded, not refitted); a generator of
+    another width, or a focus object the dataset lacks, is refused naming the field, with nothing
+    written. ``focus_repeat`` copies exactly the focus object's grasps."""
+    from datagen.stage import run_datagen
+    from train.cvae_stage import focus_repeats, run_train_cvae
+
+    p = _tiny(["036_wood_block"])
+    run_datagen(p, tmp_path / "datagen")
+    run_train_cvae(p, tmp_path / "datagen", tmp_path / "start", progress=False, modes=("thumb",))
+    tuned = copy.deepcopy(p)
+    tuned["train"]["cvae"].update({"init_from": str(tmp_path / "start"), "lr": 0.0, "epochs": 1,
+                                   "focus_objects": ["036_wood_block"], "focus_repeat": 2})
+    rec = run_train_cvae(tuned, tmp_path / "datagen", tmp_path / "tuned", progress=False, modes=("thumb",))
+    assert rec["models"]["thumb"]["init_from"] == str(tmp_path / "start")
+    sd = [torch.load(d / "cvae_thumb.ckpt", weights_only=False)["state_dict"]
+          for d in (tmp_path / "start", tmp_path / "tuned")]
+    assert sd[0].keys() == sd[1].keys() and all(torch.equal(sd[0][k], sd[1][k]) for k in sd[0])
+    moved = copy.deepcopy(tuned)
+    moved["train"]["cvae"]["lr"] = 1e-3
+    run_train_cvae(moved, tmp_path / "datagen", tmp_path / "moved", progress=False, modes=("thumb",))
+    sd2 = torch.load(tmp_path / "moved" / "cvae_thumb.ckpt", weights_only=False)["state_dict"]
+    assert any(not torch.equal(sd[0][k], sd2[k]) for k in sd[0])
+    wider = copy.deepcopy(tuned)
+    wider["train"]["cvae"]["hidden"] = [32]
+    with pytest.raises(StageError, match="layers differ") as e:
+        run_train_cvae(wider, tmp_path / "datagen", tmp_path / "bad", progress=False, modes=("thumb",))
+    assert "train.cvae.init_from" in str(e.value) and not (tmp_path / "bad").exists()
+    absent = copy.deepcopy(tuned)
+    absent["train"]["cvae"]["focus_objects"] = ["strip"]
+    with pytest.raises(StageError, match="no grasps of strip") as e:
+        run_train_cvae(absent, tmp_path / "datagen", tmp_path / "bad", progress=False, modes=("thumb",))
+    assert "train.cvae.focus_objects" in str(e.value) and not (tmp_path / "bad").exists()
+    ids = np.array(["a", "b", "a", "c"])
+    assert focus_repeats(ids, {"focus_objects": ["a"], "focus_repeat": 5}).tolist() == [5, 1, 5, 1]
+    assert focus_repeats(ids, {}) is None
+    with pytest.raises(StageError, match="train.cvae.focus_repeat"):
+        focus_repeats(ids, {"focus_objects": ["a"], "focus_repeat": 0})
+
+
 def test_check_recertifies_dataset_grasps_independently(cell_and_batch, hand):
     from datagen.grasp_check import check_grasps
     from datagen.grasp_library import GraspLibrary
@@ -337,6 +378,50 @@ def test_refinement_slides_only_free_fingers_and_its_grasps_certify(cell_and_bat
         assert wrench_lp_margin(c, n, cell.wcfg.mu) > 1e-6
         tips = hand.fingertips_pinocchio(res.hand_q[k])
         assert np.linalg.norm(tips - (c @ T[:3, :3].T + T[:3, 3]), axis=1).max() <= 0.005
+
+
+def test_a_pinch_across_a_thin_part_is_two_contacts_and_pads_side_by_side_are_one():
+    """The spacing rule: two contacts nearer than 12 mm are one, unless they press from opposite
+    sides. Checked on hand-made contacts and in the check itself, on a 2 mm strip over a table
+    edge with the pad rule: thumb under, index over the overhang (2 mm apart) passes the spacing
+    test; index and middle 5 mm apart on the top face, or on two faces at right angles, do not."""
+    from datagen.cell import PreparedCell, crowded
+    from datagen.grasp_check import check_grasps
+
+    up, down, side = [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]
+    pinch = np.array([[0.0, 0.0, -0.001], [0.0, 0.0, 0.001], [0.03, 0.0, 0.001]])
+    assert not crowded(pinch, np.array([down, up, up]))
+    # the index 5 mm off the thumb, pressing the same way
+    assert crowded(pinch + [[0, 0, 0], [0.005, 0, 0], [0, 0, 0]], np.array([up, up, up]))
+    assert crowded(np.array([[0.0, 0.0, 0.001], [0.0, 0.005, 0.0], [0.05, 0.0, 0.0]]), np.array([up, side, up]))
+    both = np.stack([np.array([down, up, up]), np.array([up, up, up])])
+    assert crowded(np.stack([pinch, pinch]), both).tolist() == [False, True]  # batched as the seed search calls it
+
+    p = copy.deepcopy(BASE)
+    p["datagen"]["contact_rule"] = "pad"
+    cell = PreparedCell("strip", "lying_edge", (1.0, 0.5, 1.0), 0, p, None)
+    assert cell.contact_rule == "pad"
+    # object frame: the strip's +x end overhangs the table edge by 10 cm, faces at z = +-1.5 mm
+    x = 0.12
+    tips = np.array([[x, 0.0, -0.0015], [x, 0.0, 0.0015], [x + 0.02, 0.0, 0.0015], [x - 0.02, 0.0, 0.0015],
+                     [x + 0.025, 0.0, 0.0015]])
+    side_by_side = tips.copy()
+    side_by_side[2] = [x + 0.005, 0.0, 0.0015]  # the middle 5 mm from the index, on the same face
+    active = np.array([[1, 1, 1, 0, 0], [1, 1, 1, 0, 0]], bool)
+    r = check_grasps(cell, np.stack([tips, side_by_side]), active, restarts=1)
+    assert r.reason[0] != "spacing" and r.reason[1] == "spacing"
+    far = copy.deepcopy(BASE)
+    assert PreparedCell("strip", "lying_edge", (1.0, 0.5, 1.0), 0, far, None).contact_rule == "distance"
+
+
+def test_datagen_contact_rule_is_checked_with_the_params():
+    from datagen.stage import plan_cells
+
+    p = copy.deepcopy(BASE)
+    p["datagen"]["contact_rule"] = "padded"
+    with pytest.raises(ManifestError, match="distance, pad") as e:
+        plan_cells(p, params_path="params.yaml")
+    assert "datagen.contact_rule" in str(e.value)
 
 
 def test_pad_rule_lets_a_pad_press_a_thin_object_from_above():

@@ -32,12 +32,54 @@ from train.object_clouds import ObjectBank, scale_key
 from train.train_params import stage_hash, train_section
 
 
-def _loader(split, mask, batch: int, shuffle: bool, seed: int) -> DataLoader | None:
+def _loader(split, mask, batch: int, shuffle: bool, seed: int, repeat: np.ndarray | None = None) -> DataLoader | None:
+    """The grasps of ``mask`` (n,) bool as batches; ``repeat`` (n,) int: how many times each
+    grasp is in an epoch (the focus objects' oversampling, :func:`focus_repeats`; default once)."""
     if not mask.any():
         return None
-    data = TensorDataset(torch.as_tensor(split.cloud_idx[mask]), torch.as_tensor(split.tips[mask]).float(),
-                         torch.as_tensor(split.hands[mask]).float())
+    rows = np.flatnonzero(mask)
+    if repeat is not None:
+        rows = np.repeat(rows, repeat[rows])
+    data = TensorDataset(torch.as_tensor(split.cloud_idx[rows]), torch.as_tensor(split.tips[rows]).float(),
+                         torch.as_tensor(split.hands[rows]).float())
     return DataLoader(data, batch_size=batch, shuffle=shuffle, generator=torch.Generator().manual_seed(seed))
+
+
+def focus_repeats(object_ids, cc: dict, params_path=None) -> np.ndarray | None:
+    """(n,) int: each grasp's copies in a training epoch, ``train.cvae.focus_repeat`` for the
+    grasps of ``train.cvae.focus_objects``, 1 for the rest; None without focus objects. A new
+    object's few hundred grasps among tens of thousands would hardly move a fine-tuned
+    generator (``init_from``); the others stay in every epoch so it keeps what it knew."""
+    focus = list(cc.get("focus_objects") or [])
+    if not focus:
+        return None
+    k = cc.get("focus_repeat", 1)
+    if not isinstance(k, int) or isinstance(k, bool) or k < 1:
+        raise StageError(f"expected a whole number at least 1, got {k!r}", path=params_path,
+                         field="train.cvae.focus_repeat")
+    ids = np.asarray(object_ids)
+    missing = sorted(set(focus) - set(ids.tolist()))
+    if missing:
+        raise StageError(f"no grasps of {', '.join(missing)} in the dataset", path=params_path,
+                         field="train.cvae.focus_objects")
+    return np.where(np.isin(ids, focus), k, 1)
+
+
+def start_weights(model: LitCvae, cc: dict, mode: str, params_path=None) -> None:
+    """With ``train.cvae.init_from`` (a folder of ``cvae_<mode>.ckpt``), ``model`` starts from that
+    generator's weights (fine-tuning: the same architecture, refused otherwise); else unchanged."""
+    init = cc.get("init_from")
+    if not init:
+        return
+    from train.checkpoint import load_model
+
+    path = Path(init) / f"cvae_{mode}.ckpt"
+    start = load_model(path, "cvae")
+    try:
+        model.load_state_dict(start.state_dict())
+    except RuntimeError:
+        raise StageError("its generator's layers differ from train.cvae's (fine-tuning needs the same "
+                         "architecture)", path=path, field="train.cvae.init_from") from None
 
 
 def novel_conditions(ds, split, mode: str, tolerance_m: float) -> np.ndarray:
@@ -202,6 +244,17 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
     if not train.any():
         raise StageError("no training grasps left after the hold-out split", path=params_path,
                          field="train.cvae.holdout_objects")
+    repeat = focus_repeats(ds.object_id, cc, params_path)
+
+    def generator(mode: str) -> LitCvae:
+        model = LitCvae(encoder=tc["encoder"], cvae={k: cc[k] for k in CvaeConfig.__dataclass_fields__ if k in cc},
+                        mode=mode, lr=float(cc["lr"]), params_hash=phash)
+        start_weights(model, cc, mode, params_path)
+        return model
+
+    if cc.get("init_from"):
+        for mode in modes:  # a generator that cannot start there is refused before anything is written
+            generator(mode)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     clouds = torch.as_tensor(split.clouds).float()
@@ -210,18 +263,18 @@ def run_train_cvae(params: dict, dataset_dir: Path, out: Path, params_path=None,
                            "models": {}}
     for mode in modes:
         seed_all(int(tc["seed"]) + MODES.index(mode))
-        model = LitCvae(encoder=tc["encoder"], cvae={k: cc[k] for k in CvaeConfig.__dataclass_fields__ if k in cc},
-                        mode=mode, lr=float(cc["lr"]), params_hash=phash)
+        model = generator(mode)
         model.clouds = clouds
         trainer = make_trainer(f"cvae[{mode}]", int(cc["epochs"]), tc.get("accelerator", "cpu"), progress)
         t0 = time.perf_counter()
-        trainer.fit(model, _loader(split, train, int(cc["batch"]), True, int(tc["seed"])),
+        trainer.fit(model, _loader(split, train, int(cc["batch"]), True, int(tc["seed"]), repeat),
                     _loader(split, seen, int(cc["batch"]), False, 0))
         fit_s = time.perf_counter() - t0
         save_checkpoint(trainer, out / f"cvae_{mode}.ckpt")
         model.eval()
         cm = {k: round(float(v), 6) for k, v in trainer.callback_metrics.items()}
         metrics["models"][mode] = {**cm, "fit_s": round(fit_s, 2), "epochs": int(cc["epochs"]),
+                                   **({"init_from": str(cc["init_from"])} if cc.get("init_from") else {}),
                                    "completions_per_s": round(sampling_rate(model, split.clouds[0]), 1)}
         models[mode] = model
     t0 = time.perf_counter()
