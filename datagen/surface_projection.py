@@ -38,9 +38,9 @@ off an occluded face lands within about this of the clear region's true border."
 
 
 def contact_rule(cell: PreparedCell) -> str:
-    """The rule (:data:`datagen.cell.CONTACT_RULES`) the cell judged its samples by. A cell does
-    not record it (its source is hashed); the planner's scene cells carry it as an attribute
-    (:func:`plan.planner.scene_cell`), dataset cells use the default."""
+    """The rule (:data:`datagen.cell.CONTACT_RULES`) the cell judged its samples by: every
+    :class:`~datagen.cell.PreparedCell` records its own; a stand-in without the attribute is
+    taken to use ``distance``."""
     return getattr(cell, "contact_rule", "distance")
 
 

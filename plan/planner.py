@@ -144,10 +144,8 @@ def scene_cell(scene, pose: np.ndarray, seed: int, params: dict) -> PreparedCell
     ``seed`` draws its surface samples (``plan.contact_rule`` says which a pad may press)."""
     geom = ContextGeometry(context_id=f"scene:{scene.manifest.id}", object_pose=pose, boxes=scene.boxes)
     rule = str(params["plan"].get("contact_rule", "distance"))
-    cell = PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom,
+    return PreparedCell(scene.obj.object_id, "free", tuple(scene.obj.scale), seed, params, None, geometry=geom,
                         contact_rule=rule)
-    cell.contact_rule = rule  # for the check's projection (datagen.surface_projection.contact_rule)
-    return cell
 
 
 def complete_at(scene, models: Models, contacts: np.ndarray, active: np.ndarray, pose: np.ndarray, n: int, seed: int,
