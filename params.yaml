@@ -87,7 +87,7 @@ train:
     eval_grasps_per_cell: 4
     eval_max_grasps: 60                 # per split, drawn at random from those
     check_restarts: 16                  # IK starts per completion check
-    # fine-tuning (README: Models, "Fine-tuning on a new object"); absent keys keep the generators' hash:
+    # fine-tuning (README: Models, "Fine-tune instead of refitting"); absent keys keep the generators' hash:
     # init_from: data/paper/models/cvae  # start from these generators' weights (same architecture)
     # focus_objects: [strip]             # objects whose grasps are repeated in every epoch ...
     # focus_repeat: 10                   # ... this many times
