@@ -120,10 +120,10 @@ def _projected(tips: np.ndarray, active: np.ndarray, pts: np.ndarray, nrm: np.nd
     c, n = pts[idx], nrm[idx]
     a = np.flatnonzero(active)
     ca = c[:, a]
-    gap = np.linalg.norm(ca[:, :, None] - ca[:, None], axis=-1) + np.eye(len(a)) * 1e9
     ok_space = ~crowded(ca, n[:, a])  # the check's spacing rule (a pinch across a thin part passes)
     ok_reach = np.ones(len(flat), bool)
     if reach is not None:
+        gap = np.linalg.norm(ca[:, :, None] - ca[:, None], axis=-1)
         ok_reach = (gap <= np.asarray(reach)[np.ix_(a, a)] + np.eye(len(a)) * 1e9).reshape(len(flat), -1).all(1)
     return c, n, ok_space, ok_reach
 
